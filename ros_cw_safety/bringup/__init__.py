@@ -1,0 +1,1 @@
+"""Launch-free bring-up: one YAML file, one OS process per node, supervised."""
