@@ -17,3 +17,15 @@ class ConfigError(CwSafetyError, ValueError):
 # Exit code of a process whose configuration is invalid: restarting cannot help, so the
 # bring-up does not retry it.
 EXIT_CONFIG_ERROR = 2
+
+
+class BagError(CwSafetyError):
+    """A rosbag2 that cannot be read or written (the message names the bag and the cause)."""
+
+
+class BagNotFoundError(BagError, FileNotFoundError):
+    """The bag path does not exist or holds no rosbag2 storage file."""
+
+
+class BagCorruptError(BagError):
+    """A bag whose metadata and storage files are damaged beyond salvage."""

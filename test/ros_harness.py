@@ -87,7 +87,7 @@ class NodeProcess:
         parameters: dict[str, Any] | None = None,
         remaps: dict[str, str] | None = None,
         extra_args: Iterable[str] = (),
-    ) -> 'NodeProcess':
+    ) -> NodeProcess:
         """Start ``ros_cw_safety.nodes.<executable>`` with parameters and remaps."""
         name = name or executable
         argv = [sys.executable, '-m', f'ros_cw_safety.nodes.{executable}', *extra_args,

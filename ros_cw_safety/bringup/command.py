@@ -38,7 +38,6 @@ class _Reporter:
     def __init__(self, supervisor: Supervisor) -> None:
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
-
         from ros_cw_safety.ros.diagnostics import ERROR, OK, WARN, HealthReporter, make_status
 
         self._rclpy = rclpy

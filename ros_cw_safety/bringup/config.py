@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-
 from ros_cw_safety.errors import ConfigError
 
 _NAME_RE = re.compile(r'^[A-Za-z][A-Za-z0-9_]*$')

@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Callable, TextIO
 
 import yaml
-
 from ros_cw_safety.bringup.config import BringupConfig, NodeSpec
 from ros_cw_safety.errors import EXIT_CONFIG_ERROR
 

@@ -13,7 +13,6 @@ from typing import Any, Callable, Iterable, Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
-
 from ros_cw_safety.ros.qos import DIAGNOSTICS_QOS
 
 # Levels as ints (the message constants are one-byte ``bytes`` in Jazzy).

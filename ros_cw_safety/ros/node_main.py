@@ -15,11 +15,8 @@ from typing import Callable, Sequence
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-
 from ros_cw_safety.config import as_dict
 from ros_cw_safety.errors import EXIT_CONFIG_ERROR, ConfigError
-
-
 
 
 def log_effective_config(node: Node, cfg: object) -> None:

@@ -13,15 +13,13 @@ import dataclasses
 import typing
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
     ParameterException,
 )
 from rclpy.node import Node
-
 from ros_cw_safety.errors import ConfigError
 
 _SCALARS = {

@@ -49,7 +49,8 @@ def dtype_from_fields(fields: list[PointField], point_step: int, big_endian: boo
     names, formats, offsets = [], [], []
     for f in fields:
         if f.datatype not in _PF_TO_NP:
-            raise PointCloudFormatError(f'field {f.name}: unknown PointField datatype {f.datatype}')
+            msg = f'field {f.name}: unknown PointField datatype {f.datatype}'
+            raise PointCloudFormatError(msg)
         base = _PF_TO_NP[f.datatype].newbyteorder(order)
         names.append(f.name)
         formats.append(base if f.count <= 1 else (base, (f.count,)))
@@ -89,9 +90,8 @@ def from_msg(msg: PointCloud2) -> np.ndarray:
     data = msg.data
     raw = np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data
     if raw.size < n * msg.point_step:
-        raise PointCloudFormatError(
-            f'data holds {raw.size} bytes, {n} points of {msg.point_step} need {n * msg.point_step}'
-        )
+        need = n * msg.point_step
+        raise PointCloudFormatError(f'data holds {raw.size} bytes, {n} points need {need}')
     if msg.row_step and msg.height > 1 and msg.row_step != msg.width * msg.point_step:
         rows = raw[: msg.height * msg.row_step].reshape(msg.height, msg.row_step)
         raw = np.ascontiguousarray(rows[:, : msg.width * msg.point_step]).reshape(-1)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from ros_cw_safety.bringup.config import load_bringup, parse_bringup
 from ros_cw_safety.bringup.supervisor import node_command
 from ros_cw_safety.errors import ConfigError

@@ -10,10 +10,9 @@ import time
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
+from ros_cw_safety.ros.diagnostics import values_dict
 from ros_harness import REPO, wait_until
 from std_msgs.msg import String
-
-from ros_cw_safety.ros.diagnostics import values_dict
 
 
 def _pid_alive(pid: int) -> bool:

@@ -6,12 +6,11 @@ import os
 from dataclasses import dataclass, field
 
 from rclpy.node import Node
-from std_msgs.msg import String
-
 from ros_cw_safety.config import meta, validate
 from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.qos import RELIABLE_QOS
+from std_msgs.msg import String
 
 
 @dataclass(frozen=True)
