@@ -1,0 +1,96 @@
+"""Configuration of the worker tracker (frozen, validated; ROS parameters mirror the fields)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ros_cw_safety.config import meta, validate
+from ros_cw_safety.errors import ConfigError
+
+ASSOCIATION_HUNGARIAN = 'hungarian'
+ASSOCIATION_NEAREST = 'nearest'
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Constant-velocity Kalman tracker with gated global assignment and an occlusion hold."""
+
+    association: str = field(default=ASSOCIATION_HUNGARIAN, metadata=meta(
+        'hungarian: global assignment on the gated Mahalanobis cost; nearest: the papers\' '
+        'nearest-cluster association (greedy, Euclidean), kept as a baseline.',
+        choices=(ASSOCIATION_HUNGARIAN, ASSOCIATION_NEAREST)))
+    gate_chi2: float = field(default=13.8, metadata=meta(
+        'Innovation gate on the squared Mahalanobis distance (2 DoF; 13.8 = 99.9 %).',
+        min=1.0, max=100.0))
+    max_gate_m: float = field(default=2.5, metadata=meta(
+        'Hard limit on the distance between a prediction and a detection, m.', min=0.1))
+    nearest_gate_m: float = field(default=1.5, metadata=meta(
+        'Gate of the nearest-cluster baseline, m.', min=0.1))
+    measurement_std_m: float = field(default=0.12, metadata=meta(
+        'Standard deviation of a cluster centroid, m (occlusion shifts centroids).', min=0.001))
+    process_accel_std_mps2: float = field(default=1.0, metadata=meta(
+        'White-noise acceleration of the constant-velocity model, m/s^2.', min=0.001))
+    initial_velocity_std_mps: float = field(default=1.5, metadata=meta(
+        'Velocity standard deviation of a new track, m/s.', min=0.01))
+    confirm_hits: int = field(default=3, metadata=meta(
+        'M of the M-of-N confirmation: detections needed to confirm a track.', min=1, max=50))
+    confirm_window: int = field(default=5, metadata=meta(
+        'N of the M-of-N confirmation: revolutions in which M detections must fall.',
+        min=1, max=100))
+    occlusion_hold_s: float = field(default=4.0, metadata=meta(
+        'How long a confirmed track coasts (predicted, flagged occluded) without a detection '
+        'before it is deleted, s (a worker behind a truck; Autoware\'s 1 s is too short).',
+        min=0.0, max=60.0))
+    max_coast_std_m: float = field(default=5.0, metadata=meta(
+        'A coasting track whose position std exceeds this is deleted early, m.', min=0.1))
+    coast_velocity_decay_per_s: float = field(default=0.3, metadata=meta(
+        'Fraction of the velocity lost per second while coasting (an occluded worker is more '
+        'likely to stop than to keep walking straight).', min=0.0, max=1.0))
+    max_speed_worker_mps: float = field(default=3.5, metadata=meta(
+        'Speed limit of a worker; a detection implying more is a spike, m/s.', min=0.1))
+    max_speed_bucket_mps: float = field(default=8.0, metadata=meta(
+        'Speed limit of the bucket, m/s.', min=0.1))
+    max_speed_vehicle_mps: float = field(default=12.0, metadata=meta(
+        'Speed limit of a vehicle, m/s.', min=0.1))
+    max_speed_static_mps: float = field(default=1.0, metadata=meta(
+        'Speed limit of a static object (its detections still jitter), m/s.', min=0.1))
+    max_speed_other_mps: float = field(default=8.0, metadata=meta(
+        'Speed limit of unknown and other objects, m/s.', min=0.1))
+    moving_speed_mps: float = field(default=0.45, metadata=meta(
+        'Speed above which a track becomes moving, m/s.', min=0.0))
+    stopping_speed_mps: float = field(default=0.25, metadata=meta(
+        'Speed below which a moving track becomes stopping (hysteresis), m/s.', min=0.0))
+    speed_smoothing_s: float = field(default=0.4, metadata=meta(
+        'Time constant of the speed low-pass used for the status, s.', min=0.0))
+    height_smoothing_s: float = field(default=0.3, metadata=meta(
+        'Time constant of the height and size low-pass, s.', min=0.0))
+    standing_height_m: float = field(default=1.5, metadata=meta(
+        'Least standing height assumed for a worker, m (reference for sitting).', min=0.5))
+    sitting_height_ratio: float = field(default=0.75, metadata=meta(
+        'A still worker lower than this fraction of its standing height is sitting.',
+        min=0.1, max=1.0))
+    standing_height_ratio: float = field(default=0.85, metadata=meta(
+        'A sitting worker higher than this fraction of its standing height stands again '
+        '(hysteresis).', min=0.1, max=1.0))
+    max_backwards_s: float = field(default=1.0, metadata=meta(
+        'A stamp older than the last update by more than this is a replay restart (reset); '
+        'less is a late message (dropped), s.', min=0.0))
+    report_tentative: bool = field(default=False, metadata=meta(
+        'Also report tentative (unconfirmed) tracks.'))
+    trail_length: int = field(default=20, metadata=meta(
+        'Positions kept per track for the marker trail.', min=0, max=1000))
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.confirm_hits > self.confirm_window:
+            raise ConfigError(
+                f'confirm_hits: must be <= confirm_window ({self.confirm_window}), '
+                f'got {self.confirm_hits}')
+        if self.stopping_speed_mps > self.moving_speed_mps:
+            raise ConfigError(
+                f'stopping_speed_mps: must be <= moving_speed_mps ({self.moving_speed_mps}), '
+                f'got {self.stopping_speed_mps}')
+        if self.sitting_height_ratio > self.standing_height_ratio:
+            raise ConfigError(
+                'sitting_height_ratio: must be <= standing_height_ratio '
+                f'({self.standing_height_ratio}), got {self.sitting_height_ratio}')

@@ -1,0 +1,230 @@
+"""The tracker keeps identities through crossings, misses, spikes and occlusion (no ROS)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from ros_cw_safety.contract import (
+    CLASS_BUCKET,
+    CLASS_OTHER,
+    CLASS_VEHICLE,
+    CLASS_WORKER,
+    TRACK_KEYS,
+)
+from ros_cw_safety.errors import ConfigError
+from ros_cw_safety.tracking import (
+    ASSOCIATION_NEAREST,
+    LateCandidatesError,
+    Tracker,
+    TrackerConfig,
+    candidates_to_odom,
+)
+from tracking_synthetic import candidates, stamp, to_sensor, yaw_pose
+
+
+def _run(tracker: Tracker, frames: list[list[tuple]], start: int = 0) -> list[list]:
+    return [tracker.update(candidates(rows), stamp(start + k)) for k, rows in enumerate(frames)]
+
+
+def _walk(p0, v, k, dt=0.1):
+    return (p0[0] + v[0] * k * dt, p0[1] + v[1] * k * dt)
+
+
+def test_crossing_workers_keep_their_ids() -> None:
+    tracker = Tracker()
+    frames = []
+    for k in range(80):
+        a = _walk((-4.0, 0.0), (1.2, 0.0), k)
+        b = _walk((0.0, -4.3), (0.0, 1.2), k)  # passes 0.3 m from a's path crossing point
+        frames.append([a, b])
+    out = _run(tracker, frames)
+    first = {round(t.x): t.id for t in out[5]}
+    ids_a = {min(out[k], key=lambda t: abs(t.y - 0.0) + abs(t.x - frames[k][0][0])).id
+             for k in range(5, 80)}
+    ids_b = {min(out[k], key=lambda t: abs(t.x - frames[k][1][0]) + abs(t.y - frames[k][1][1])).id
+             for k in range(5, 80)}
+    assert len(first) == 2
+    assert len(ids_a) == 1 and len(ids_b) == 1 and ids_a != ids_b
+    assert tracker.counters.tracks_born == 2
+
+
+def test_a_missed_detection_coasts_the_track_flagged_occluded() -> None:
+    tracker = Tracker()
+    frames = [[_walk((0.0, 5.0), (1.0, 0.0), k)] for k in range(30)]
+    for k in (12, 13, 14):
+        frames[k] = []
+    out = _run(tracker, frames)
+    assert {t.id for rev in out[3:] for t in rev} == {1}
+    assert [out[k][0].occluded for k in (11, 12, 13, 14, 15)] == [False, True, True, True, False]
+    # The coasted position is the interpolation of the walk, not the last seen one.
+    assert abs(out[14][0].x - frames[11][0][0] - 0.3) < 0.1
+
+
+def test_a_spike_neither_moves_the_track_nor_becomes_a_track() -> None:
+    tracker = Tracker()
+    frames = [[(3.0, 3.0)] for _ in range(40)]
+    frames[20] = [(3.0, 3.0), (3.9, 3.0)]  # a split cluster next to the worker
+    frames[25] = [(4.2, 3.0)]  # a jump no worker can make in 0.1 s
+    out = _run(tracker, frames)
+    assert all(len(rev) == 1 and rev[0].id == 1 for rev in out[3:])
+    assert all(abs(rev[0].x - 3.0) < 0.1 for rev in out[3:])
+    assert tracker.counters.spikes_rejected >= 1
+
+
+def test_a_new_object_is_confirmed_after_m_of_n_detections_with_a_new_id() -> None:
+    tracker = Tracker(TrackerConfig(confirm_hits=3, confirm_window=5))
+    frames = [[(2.0, 0.0)] + ([(8.0, 1.0)] if k >= 10 else []) for k in range(20)]
+    out = _run(tracker, frames)
+    assert [len(rev) for rev in out[10:14]] == [1, 1, 2, 2]
+    assert sorted(t.id for t in out[-1]) == [1, 2]
+    assert all(t.confirmed for t in out[-1])
+
+
+def test_a_lost_object_is_deleted_after_the_occlusion_hold() -> None:
+    tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0))
+    frames = [[(2.0, 0.0)] if k < 10 else [] for k in range(60)]
+    out = _run(tracker, frames)
+    last_seen = 9
+    alive = [k for k, rev in enumerate(out) if rev]
+    assert alive[-1] == last_seen + 30  # 3.0 s of coasting at 10 Hz
+    assert all(rev[0].occluded for rev in out[last_seen + 1:alive[-1] + 1])
+    assert tracker.n_tracks == 0 and tracker.counters.tracks_deleted == 1
+
+
+def test_worker_behind_a_truck_for_three_seconds_keeps_its_id() -> None:
+    tracker = Tracker()
+    frames = []
+    for k in range(100):
+        worker = _walk((-6.0, 8.0), (0.8, 0.0), k)
+        truck = (0.0, 6.5, 3.0, CLASS_VEHICLE, 6.0)
+        hidden = 30 <= k < 60  # 3 s behind the truck
+        frames.append([truck] + ([] if hidden else [worker]))
+    out = _run(tracker, frames)
+    workers = [[t for t in rev if t.object_class == 'worker'] for rev in out]
+    assert {t.id for rev in workers[5:] for t in rev} == {2}
+    assert all(rev[0].occluded for rev in workers[30:60])
+    reappeared = workers[61][0]
+    assert not reappeared.occluded
+    assert abs(reappeared.x - frames[61][1][0]) < 0.2
+
+
+def test_status_follows_speed_with_hysteresis_and_height_for_sitting() -> None:
+    tracker = Tracker()
+    frames, x = [], 0.0
+    for k in range(150):
+        if k < 50:
+            x += 0.12  # walking 1.2 m/s
+        frames.append([(x, 2.0, 1.0 if k >= 100 else 1.75)])
+    out = _run(tracker, frames)
+    status = [rev[0].status for rev in out[3:]]
+    assert set(status[10:45]) == {'moving'}
+    assert set(status[65:95]) == {'stopping'}
+    assert set(status[110:]) == {'sitting'}
+    # Hysteresis: once moving, a single slow revolution does not flip the status back.
+    changes = sum(a != b for a, b in zip(status, status[1:], strict=False))
+    assert changes <= 4
+
+
+def test_class_is_the_vote_over_the_tracks_history() -> None:
+    tracker = Tracker()
+    frames = [[(5.0, 0.0, 1.7, CLASS_OTHER if k % 4 == 0 else CLASS_WORKER)] for k in range(40)]
+    out = _run(tracker, frames)
+    assert out[-1][0].object_class == 'worker'
+    assert {rev[0].object_class for rev in out[8:]} == {'worker'}
+
+
+def test_track_values_carry_exactly_the_contract_keys() -> None:
+    tracker = Tracker()
+    out = _run(tracker, [[(1.0, 2.0)]] * 5)
+    values = out[-1][0].values()
+    assert tuple(values) == TRACK_KEYS
+    assert values['class'] == 'worker' and values['confirmed'] is True
+    assert values['age_s'] == pytest.approx(0.4)
+
+
+def test_nan_candidates_are_dropped_and_counted() -> None:
+    tracker = Tracker()
+    _run(tracker, [[(1.0, 1.0)]] * 4)
+    tracker.update(candidates([(math.nan, 1.0), (1.0, 1.0)]), stamp(4))
+    assert tracker.counters.nan_dropped == 1
+    assert [t.id for t in tracker.tracks()] == [1]
+
+
+def test_late_candidates_are_refused_and_a_replay_restart_resets() -> None:
+    tracker = Tracker(TrackerConfig(max_backwards_s=1.0))
+    _run(tracker, [[(1.0, 1.0)]] * 10)
+    with pytest.raises(LateCandidatesError, match='before the last update'):
+        tracker.update(candidates([(1.0, 1.0)]), stamp(9))
+    with pytest.raises(LateCandidatesError):
+        tracker.update(candidates([(1.0, 1.0)]), stamp(5))
+    assert tracker.counters.late_dropped == 2
+    out = tracker.update(candidates([(1.0, 1.0)]), stamp(-100))  # 11 s back: a new replay
+    assert out == [] and tracker.counters.resets_backwards == 1
+    out = _run(tracker, [[(1.0, 1.0)]] * 3, start=-99)
+    assert [t.id for t in out[-1]] == [2]  # ids are never reused
+
+
+def test_pose_compensation_keeps_a_still_worker_still_on_a_swinging_scanner() -> None:
+    swing = math.radians(30.0)  # 30 deg/s swing
+    worker = np.array([[10.0, 0.0]])
+    results = {}
+    for compensated in (True, False):
+        tracker = Tracker()
+        out = []
+        for k in range(60):
+            pose = yaw_pose(swing * k * 0.1)
+            xy = to_sensor(worker, pose)[0]
+            dets = candidates([(xy[0], xy[1])])
+            out.append(tracker.update(dets, stamp(k), pose if compensated else None))
+        results[compensated] = out
+    comp = results[True]
+    assert {t.id for rev in comp[3:] for t in rev} == {1}
+    assert all(abs(rev[0].x - 10.0) < 0.05 and abs(rev[0].y) < 0.05 for rev in comp[3:])
+    assert {rev[0].status for rev in comp[10:]} == {'stopping'}
+    # Without odometry the same worker appears to run at 5 m/s around the scanner.
+    raw = results[False]
+    assert any(t.status == 'moving' for rev in raw[10:] for t in rev) or \
+        len({t.id for rev in raw for t in rev}) > 1
+
+
+def test_nearest_cluster_baseline_tracks_separated_workers() -> None:
+    tracker = Tracker(TrackerConfig(association=ASSOCIATION_NEAREST))
+    frames = [[_walk((0.0, 0.0), (1.0, 0.0), k), _walk((0.0, 5.0), (-1.0, 0.0), k)]
+              for k in range(40)]
+    out = _run(tracker, frames)
+    assert {t.id for rev in out[3:] for t in rev} == {1, 2}
+
+
+def test_bucket_may_move_faster_than_a_worker_without_being_a_spike() -> None:
+    tracker = Tracker()
+    # Bucket tip 6 m from the pivot at 40 deg/s: 4.2 m/s.
+    frames = []
+    for k in range(40):
+        a = math.radians(40.0) * k * 0.1
+        frames.append([(6.0 * math.cos(a), 6.0 * math.sin(a), 1.0, CLASS_BUCKET, 1.0)])
+    out = _run(tracker, frames)
+    assert {t.id for rev in out[3:] for t in rev} == {1}
+    assert out[-1][0].status == 'moving'
+
+
+def test_candidates_to_odom_moves_centroid_and_box() -> None:
+    dets = candidates([(2.0, 0.0, 1.8, CLASS_WORKER, 0.4)])
+    pose = yaw_pose(math.pi / 2, tx=1.0, ty=0.5)
+    out = candidates_to_odom(dets, pose)
+    assert (out['x'][0], out['y'][0]) == pytest.approx((1.0, 2.5))
+    assert (out['min_x'][0], out['max_x'][0]) == pytest.approx((0.8, 1.2))
+    assert (out['min_y'][0], out['max_y'][0]) == pytest.approx((2.3, 2.7))
+    assert out['height_m'][0] == pytest.approx(1.8)
+
+
+@pytest.mark.parametrize(('kwargs', 'match'), [
+    ({'confirm_hits': 6, 'confirm_window': 5}, 'confirm_hits'),
+    ({'stopping_speed_mps': 0.9}, 'stopping_speed_mps'),
+    ({'association': 'magic'}, 'association: must be one of'),
+    ({'occlusion_hold_s': -1.0}, 'occlusion_hold_s'),
+])
+def test_invalid_tracker_config_names_the_field(kwargs, match) -> None:
+    with pytest.raises(ConfigError, match=match):
+        TrackerConfig(**kwargs)
