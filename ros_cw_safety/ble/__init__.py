@@ -1,0 +1,1 @@
+"""BLE iBeacon input: advertisement parsing, worker registry, ranging, the bleak scanner."""

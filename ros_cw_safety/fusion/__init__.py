@@ -1,0 +1,1 @@
+"""LiDAR track / iBeacon identity fusion (pure core, no rclpy)."""
