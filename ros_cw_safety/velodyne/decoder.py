@@ -1,0 +1,345 @@
+"""
+VLP-16 data-packet decoder, vectorised over a batch of packets (pure numpy).
+
+Public API (stable; used by the driver node, the bag replay and the evaluation)::
+
+    cfg = Vlp16DecoderConfig(min_range_m=0.4, max_range_m=130.0)
+    decoder = Vlp16Decoder(cfg)
+    batch = decoder.decode(payloads, stamps_ns)   # payloads (N, 1206) uint8, stamps (N,) int64
+    batch.points          # (M,) POINT_DTYPE, metres, frame ``velodyne``; ``time`` in s
+                          #   relative to ``batch.stamp_ns``
+    batch.point_time_ns   # (M,) int64, absolute time of each point (stamps_ns + firing offset)
+    batch.azimuth_deg     # (M,) float32, interpolated azimuth of each point, 0..360, clockwise
+    batch.point_packet    # (M,) int32, index into the batch of each point's packet
+    batch.packets         # (N,) PACKET_INFO_DTYPE: valid, reason, sensor_time_us, ...
+    decoder.decode_bytes(list_of_bytes, stamps_ns)  # sizes checked; wrong sizes are malformed
+
+``stamps_ns[i]`` is the vehicle-clock time of the first firing of packet ``i`` (the time the
+packet's own timestamp field describes); :mod:`ros_cw_safety.velodyne.clock` maps the sensor's
+microseconds-past-the-hour onto that clock, :mod:`ros_cw_safety.velodyne.revolution` cuts the
+stream into revolutions.
+
+Layout and timing follow the VLP-16 user manual (ch. 9): 12 blocks of (flag 0xFFEE, azimuth in
+0.01 deg, 32 x (distance in 2 mm, reflectivity)), a 4-byte timestamp, the return-mode and
+product bytes. Two firing sequences of 16 lasers per block; laser ``i`` of sequence ``s`` of
+block ``b`` fires ``b * 110.592 + s * 55.296 + i * 2.304`` us after the packet timestamp (in
+dual-return mode blocks come in pairs that share one firing, so ``b`` is the pair index), and
+its azimuth is interpolated over the gap to the next block (pair) with that timing fraction.
+
+Points are emitted in firing order (in dual mode the two returns of a firing are adjacent), so
+the azimuth is non-decreasing within a packet. Coordinates follow REP 103 as the ROS Velodyne
+driver does: ``x = r cos(w) cos(a)``, ``y = -r cos(w) sin(a)``, ``z = r sin(w)`` (+ the
+manual's per-laser vertical offset when ``vertical_offset_correction``), with ``a`` the
+clockwise azimuth and ``w`` the laser elevation.
+
+Nothing in a packet can raise: a wrong size, a bad block flag, an azimuth >= 360 deg or an
+unknown return-mode byte marks the packet invalid (``packets['reason']``) and drops it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from ros_cw_safety.config import meta, validate
+from ros_cw_safety.errors import ConfigError
+from ros_cw_safety.points import (
+    POINT_DTYPE,
+    RETURN_LAST,
+    RETURN_SECOND_STRONGEST,
+    RETURN_STRONGEST,
+)
+from ros_cw_safety.velodyne import vlp16
+
+# Why a packet was dropped (``PACKET_INFO_DTYPE['reason']``).
+REASON_OK = 0
+REASON_SIZE = 1  # payload is not 1206 bytes
+REASON_FLAG = 2  # a block flag is not 0xFFEE
+REASON_AZIMUTH = 3  # a block azimuth is >= 36000 (0.01 deg)
+REASON_RETURN_MODE = 4  # return-mode byte is not 0x37, 0x38 or 0x39
+REASON_NAMES = {
+    REASON_OK: 'ok',
+    REASON_SIZE: 'wrong size',
+    REASON_FLAG: 'bad block flag',
+    REASON_AZIMUTH: 'azimuth out of range',
+    REASON_RETURN_MODE: 'unknown return mode',
+}
+
+# Known VLP-16-layout product bytes (VLP-16 / Puck LITE 0x22, Puck Hi-Res 0x24). 0x21 (the
+# HDL-32E's id) is seen from real VLP-16s too, e.g. in the shared pcap.
+KNOWN_PRODUCTS = (vlp16.PRODUCT_VLP16, vlp16.PRODUCT_PUCK_HIRES)
+
+# Raw packet layout (little endian, unaligned).
+_CHANNEL = np.dtype([('distance', '<u2'), ('reflectivity', 'u1')])
+_BLOCK = np.dtype([('flag', '<u2'), ('azimuth', '<u2'),
+                   ('channels', _CHANNEL, (vlp16.CHANNELS_PER_BLOCK,))])
+PACKET_DTYPE = np.dtype([
+    ('blocks', _BLOCK, (vlp16.BLOCKS_PER_PACKET,)),
+    ('timestamp_us', '<u4'),
+    ('return_mode', 'u1'),
+    ('product', 'u1'),
+])
+assert PACKET_DTYPE.itemsize == vlp16.DATA_PACKET_SIZE
+
+PACKET_INFO_DTYPE = np.dtype([
+    ('valid', '?'),
+    ('reason', 'u1'),  # REASON_*
+    ('sensor_time_us', '<u4'),  # microseconds past the hour (sensor clock)
+    ('return_mode', 'u1'),
+    ('product', 'u1'),
+    ('azimuth_first_deg', '<f4'),  # first block's azimuth
+    ('azimuth_span_deg', '<f4'),  # first to last firing, deg (>= 0)
+    ('n_points', '<u4'),  # points kept after filtering
+])
+
+_SEQ_US = vlp16.FIRING_SEQUENCE_S * 1e6
+_LASER_US = vlp16.LASER_FIRING_S * 1e6
+_BLOCK_US = 2 * _SEQ_US
+_CH = np.arange(vlp16.CHANNELS_PER_BLOCK)
+# Firing offset of each of the 32 channels inside its block, microseconds.
+_CHANNEL_OFFSET_US = (_CH // vlp16.LASERS) * _SEQ_US + (_CH % vlp16.LASERS) * _LASER_US
+_CHANNEL_FRACTION = _CHANNEL_OFFSET_US / _BLOCK_US  # of the azimuth gap to the next block
+_LASER_OF_CHANNEL = _CH % vlp16.LASERS
+
+
+@dataclass(frozen=True)
+class Vlp16DecoderConfig:
+    """Decoder settings (point filters and corrections)."""
+
+    min_range_m: float = field(default=vlp16.MIN_RANGE_M, metadata=meta(
+        'Points closer than this are dropped (the VLP-16 near field is unreliable), m.',
+        min=0.0, max=200.0))
+    max_range_m: float = field(default=130.0, metadata=meta(
+        'Points farther than this are dropped, m (a VLP-16 reports up to ~130 m).',
+        min=0.1, max=250.0))
+    fov_min_deg: float = field(default=0.0, metadata=meta(
+        'Start of the kept azimuth sector, deg clockwise from the sensor front (x); '
+        'a sector from fov_min_deg to fov_max_deg may wrap through 0.', min=0.0, max=360.0))
+    fov_max_deg: float = field(default=360.0, metadata=meta(
+        'End of the kept azimuth sector, deg; 0..360 keeps everything.', min=0.0, max=360.0))
+    drop_identical_second_return: bool = field(default=True, metadata=meta(
+        'In dual-return mode, drop the second return of a firing when it equals the first '
+        '(same distance and reflectivity: the target gave one return only).'))
+    vertical_offset_correction: bool = field(default=True, metadata=meta(
+        "Add each laser's vertical origin offset from the VLP-16 manual (up to 11.2 mm) to z."))
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.min_range_m >= self.max_range_m:
+            msg = (f'min_range_m: must be < max_range_m ({self.max_range_m}), '
+                   f'got {self.min_range_m}')
+            raise ConfigError(msg)
+        if self.fov_min_deg == self.fov_max_deg:
+            msg = f'fov_max_deg: must differ from fov_min_deg, got {self.fov_max_deg}'
+            raise ConfigError(msg)
+
+    @property
+    def full_fov(self) -> bool:
+        """True when the azimuth crop keeps the whole circle."""
+        return self.fov_min_deg == 0.0 and self.fov_max_deg == 360.0
+
+
+@dataclass
+class DecodedPackets:
+    """
+    The points of a batch of packets and per-packet information.
+
+    ``points`` (M,) POINT_DTYPE in frame ``velodyne`` with ``time`` in seconds relative to
+    ``stamp_ns``; ``point_time_ns`` (M,) int64 absolute point times; ``azimuth_deg`` (M,)
+    float32; ``point_packet`` (M,) int32 batch index of each point's packet; ``packets`` (N,)
+    PACKET_INFO_DTYPE.
+    """
+
+    points: np.ndarray
+    point_time_ns: np.ndarray
+    azimuth_deg: np.ndarray
+    point_packet: np.ndarray
+    packets: np.ndarray
+    stamp_ns: int
+
+    @property
+    def n_valid(self) -> int:
+        """Number of packets decoded."""
+        return int(np.count_nonzero(self.packets['valid']))
+
+    @property
+    def n_malformed(self) -> int:
+        """Number of packets dropped as malformed."""
+        return int(self.packets.size - self.n_valid)
+
+
+def empty_decoded(n_packets: int = 0) -> DecodedPackets:
+    """A batch without points (all ``n_packets`` invalid)."""
+    info = np.zeros(n_packets, PACKET_INFO_DTYPE)
+    return DecodedPackets(np.zeros(0, POINT_DTYPE), np.zeros(0, np.int64),
+                          np.zeros(0, np.float32), np.zeros(0, np.int32), info, 0)
+
+
+def pack_payloads(payloads: Sequence[bytes | bytearray | memoryview]) -> tuple[np.ndarray,
+                                                                              np.ndarray]:
+    """
+    Stack UDP payloads into an (N, 1206) uint8 array.
+
+    Returns the array and an (N,) bool mask of payloads that had the right size (the rows of
+    the others are zero, so they decode as malformed).
+    """
+    n = len(payloads)
+    size_ok = np.fromiter((len(p) == vlp16.DATA_PACKET_SIZE for p in payloads), bool, n)
+    if size_ok.all():
+        buf = b''.join(payloads)
+        return np.frombuffer(buf, np.uint8).reshape(n, vlp16.DATA_PACKET_SIZE), size_ok
+    out = np.zeros((n, vlp16.DATA_PACKET_SIZE), np.uint8)
+    for i in np.flatnonzero(size_ok):
+        out[i] = np.frombuffer(payloads[i], np.uint8)
+    return out, size_ok
+
+
+class Vlp16Decoder:
+    """Decodes batches of VLP-16 data packets into POINT_DTYPE points."""
+
+    def __init__(self, cfg: Vlp16DecoderConfig | None = None) -> None:
+        self.cfg = cfg or Vlp16DecoderConfig()
+        elev = np.deg2rad(vlp16.LASER_ELEVATION_DEG)
+        ch_laser = _LASER_OF_CHANNEL
+        self._cos_el = np.cos(elev)[ch_laser].astype(np.float32)  # (32,)
+        self._sin_el = np.sin(elev)[ch_laser].astype(np.float32)
+        vc = vlp16.LASER_VERTICAL_CORRECTION_MM * 1e-3 if self.cfg.vertical_offset_correction \
+            else np.zeros(vlp16.LASERS)
+        self._z_offset = vc[ch_laser].astype(np.float32)
+        self._ring = vlp16.LASER_RING[ch_laser]
+        self._min_raw = self.cfg.min_range_m / vlp16.DISTANCE_RESOLUTION_M
+        self._max_raw = self.cfg.max_range_m / vlp16.DISTANCE_RESOLUTION_M
+        self._fov = None if self.cfg.full_fov else (self.cfg.fov_min_deg % 360.0,
+                                                    self.cfg.fov_max_deg % 360.0)
+
+    # --- public ------------------------------------------------------------------------------
+    def decode_bytes(self, payloads: Sequence[bytes | bytearray | memoryview],
+                     stamps_ns: np.ndarray | Sequence[int]) -> DecodedPackets:
+        """Decode raw UDP payloads of any size (wrong sizes count as malformed)."""
+        arr, size_ok = pack_payloads(payloads)
+        return self.decode(arr, np.asarray(stamps_ns, np.int64), size_ok=size_ok)
+
+    def decode(self, payloads: np.ndarray, stamps_ns: np.ndarray,
+               size_ok: np.ndarray | None = None) -> DecodedPackets:
+        """
+        Decode ``payloads`` (N, 1206) uint8 stamped ``stamps_ns`` (N,) int64 (vehicle clock).
+
+        Returns a :class:`DecodedPackets`; invalid packets contribute no points.
+        """
+        payloads = np.ascontiguousarray(payloads, dtype=np.uint8)
+        stamps_ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        if payloads.ndim != 2 or payloads.shape[1] != vlp16.DATA_PACKET_SIZE:
+            n = payloads.shape[0] if payloads.ndim >= 1 else 0
+            out = empty_decoded(n)
+            out.packets['reason'] = REASON_SIZE
+            return out
+        n = payloads.shape[0]
+        if stamps_ns.shape[0] != n:
+            msg = f'stamps_ns has {stamps_ns.shape[0]} entries for {n} packets'
+            raise ValueError(msg)
+        raw = payloads.view(PACKET_DTYPE).reshape(n)
+        info = np.zeros(n, PACKET_INFO_DTYPE)
+        info['sensor_time_us'] = raw['timestamp_us']
+        info['return_mode'] = raw['return_mode']
+        info['product'] = raw['product']
+        blocks = raw['blocks']
+        azimuth = blocks['azimuth']  # (N, 12) uint16
+        reason = np.zeros(n, np.uint8)
+        reason[~np.isin(raw['return_mode'], vlp16.RETURN_MODES)] = REASON_RETURN_MODE
+        reason[(azimuth >= 36000).any(axis=1)] = REASON_AZIMUTH
+        reason[(blocks['flag'] != vlp16.BLOCK_FLAG).any(axis=1)] = REASON_FLAG
+        if size_ok is not None:
+            reason[~np.asarray(size_ok, bool)] = REASON_SIZE
+        info['reason'] = reason
+        info['valid'] = reason == REASON_OK
+        info['azimuth_first_deg'] = azimuth[:, 0] * vlp16.AZIMUTH_RESOLUTION_DEG
+        valid_idx = np.flatnonzero(info['valid'])
+        if valid_idx.size == 0:
+            out = empty_decoded(n)
+            out.packets = info
+            return out
+        stamp0 = int(stamps_ns[valid_idx[0]])
+        dual = raw['return_mode'][valid_idx] == vlp16.RETURN_MODE_DUAL
+        parts = []
+        if (~dual).any():
+            parts.append(self._decode_group(raw, valid_idx[~dual], stamps_ns, info, False))
+        if dual.any():
+            parts.append(self._decode_group(raw, valid_idx[dual], stamps_ns, info, True))
+        if len(parts) == 1:
+            pts, t_ns, az, pkt = parts[0]
+        else:  # a return-mode change inside the batch: merge back into packet order
+            pts, t_ns, az, pkt = (np.concatenate(x) for x in zip(*parts, strict=False))
+            order = np.argsort(pkt, kind='stable')
+            pts, t_ns, az, pkt = pts[order], t_ns[order], az[order], pkt[order]
+        info['n_points'] = np.bincount(pkt, minlength=n)
+        pts['time'] = ((t_ns - stamp0) * 1e-9).astype(np.float32)
+        return DecodedPackets(pts, t_ns, az, pkt, info, stamp0)
+
+    # --- internals ---------------------------------------------------------------------------
+    def _decode_group(self, raw: np.ndarray, idx: np.ndarray, stamps_ns: np.ndarray,
+                      info: np.ndarray, dual: bool) -> tuple[np.ndarray, ...]:
+        """Decode packets ``idx`` that share one return layout (single or dual)."""
+        blocks = raw['blocks'][idx]  # (n, 12)
+        n = idx.size
+        az = blocks['azimuth'].astype(np.float32)  # (n, 12), 0.01 deg
+        dist = blocks['channels']['distance']  # (n, 12, 32)
+        refl = blocks['channels']['reflectivity']
+        if dual:
+            # Block pairs share one firing: (n, 6 firings, 32 channels, 2 returns).
+            az = az[:, 0::2]
+            dist = dist.reshape(n, 6, 2, 32).transpose(0, 1, 3, 2)
+            refl = refl.reshape(n, 6, 2, 32).transpose(0, 1, 3, 2)
+            rtype = np.empty((n, 6, 32, 2), np.uint8)
+            rtype[..., 0] = RETURN_LAST
+            second_weaker = refl[..., 1] < refl[..., 0]
+            rtype[..., 1] = np.where(second_weaker, RETURN_SECOND_STRONGEST, RETURN_STRONGEST)
+            keep = dist > 0
+            if self.cfg.drop_identical_second_return:
+                same = (dist[..., 1] == dist[..., 0]) & (refl[..., 1] == refl[..., 0])
+                keep[..., 1] &= ~same
+        else:
+            dist = dist[..., None]  # (n, 12, 32, 1)
+            refl = refl[..., None]
+            mode = raw['return_mode'][idx]
+            rtype = np.where(mode == vlp16.RETURN_MODE_LAST, RETURN_LAST, RETURN_STRONGEST)
+            rtype = np.broadcast_to(rtype.astype(np.uint8)[:, None, None, None], dist.shape)
+            keep = dist > 0
+        az.shape[1]
+        # Gap to the next block (pair) of the same firing stream; the last block reuses the
+        # previous gap (the next packet is not at hand, as in the manual's example).
+        gap = np.empty_like(az)
+        gap[:, :-1] = np.diff(az, axis=1)
+        gap[:, :-1] %= 36000.0
+        gap[:, -1] = gap[:, -2]
+        # A gap above 3 deg is no rotation speed the sensor has (1200 rpm: 0.8 deg per block):
+        # an inconsistent azimuth, not a reason to smear points over the circle.
+        gap[gap > 300.0] = 0.0
+        # Per point azimuth (n, nb, 32), 0.01 deg.
+        pt_az = az[:, :, None] + gap[:, :, None] * _CHANNEL_FRACTION.astype(np.float32)
+        span = gap[:, -1] * _CHANNEL_FRACTION[-1] + (az[:, -1] - az[:, 0]) % 36000.0
+        info['azimuth_span_deg'][idx] = span * vlp16.AZIMUTH_RESOLUTION_DEG
+        # Point filters on the raw distance (2 mm units) and azimuth.
+        keep &= (dist >= self._min_raw) & (dist <= self._max_raw)
+        pt_az %= 36000.0
+        if self._fov is not None:
+            lo, hi = self._fov[0] * 100.0, self._fov[1] * 100.0
+            inside = (pt_az >= lo) & (pt_az <= hi) if lo <= hi else (pt_az >= lo) | (pt_az <= hi)
+            keep &= inside[..., None]
+        sel = np.nonzero(keep)  # (packet, block, channel, return) in firing order
+        p_i, b_i, c_i = sel[0], sel[1], sel[2]
+        r = dist[sel].astype(np.float32) * np.float32(vlp16.DISTANCE_RESOLUTION_M)
+        a = pt_az[p_i, b_i, c_i] * np.float32(np.pi / 18000.0)
+        xy = r * self._cos_el[c_i]
+        out = np.empty(r.size, POINT_DTYPE)
+        out['x'] = xy * np.cos(a)
+        out['y'] = -xy * np.sin(a)
+        out['z'] = r * self._sin_el[c_i] + self._z_offset[c_i]
+        out['intensity'] = refl[sel]
+        out['ring'] = self._ring[c_i]
+        out['return_type'] = rtype[sel]
+        offset_us = b_i * _BLOCK_US + _CHANNEL_OFFSET_US[c_i]
+        pkt = idx[p_i].astype(np.int32)
+        t_ns = stamps_ns[pkt] + np.rint(offset_us * 1e3).astype(np.int64)
+        az_deg = (pt_az[p_i, b_i, c_i] * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG))
+        return out, t_ns, az_deg.astype(np.float32), pkt
