@@ -29,9 +29,8 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-
 from ros_cw_safety import contract as c
+from scipy.optimize import linear_sum_assignment
 
 # Topic keys of a Recording (the contract's names).
 T_CANDIDATES = c.TOPIC_CANDIDATES
@@ -162,7 +161,7 @@ class Recording:
                                        default=_json_default) + '\n')
 
     @classmethod
-    def load(cls, path: str | Path) -> 'Recording':
+    def load(cls, path: str | Path) -> Recording:
         """Read what :meth:`save` wrote."""
         rec = cls()
         with open(path) as f:
@@ -236,7 +235,8 @@ def match(a_xy: np.ndarray, b_xy: np.ndarray, gate_m: float) -> list[tuple[int, 
     d = np.linalg.norm(a_xy[:, None, :2] - b_xy[None, :, :2], axis=2)
     cost = np.where(d <= gate_m, d, _NEVER)
     rows, cols = linear_sum_assignment(cost)
-    return [(int(i), int(j), float(d[i, j])) for i, j in zip(rows, cols) if d[i, j] <= gate_m]
+    return [(int(i), int(j), float(d[i, j]))
+            for i, j in zip(rows, cols, strict=True) if d[i, j] <= gate_m]
 
 
 def _pct(values: Sequence[float], q: float) -> float | None:

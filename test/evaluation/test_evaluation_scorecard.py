@@ -1,4 +1,4 @@
-"""The scorecard itself is right: perfect input scores perfectly, known errors cost what they should."""
+"""The scorecard is right: perfect input scores perfectly, known errors cost what they should."""
 
 from __future__ import annotations
 
@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from ros_cw_safety import contract as c
 from ros_cw_safety.evaluation import scorecard as sc
 
@@ -80,7 +79,7 @@ def perfect_recording(truth: sc.Truth, *, shift_m: float = 0.0, swap_at: int | N
         odom = sc.site_to_odom(site, origin)
         odom[:, 0] += shift_m
         tracks, ident, agents = [], [], []
-        for k, (o, p) in enumerate(zip(ws, odom)):
+        for k, (o, p) in enumerate(zip(ws, odom, strict=True)):
             tid = k + 1
             if swap_at is not None and r >= swap_at:
                 tid = 2 if k == 0 else 1 if k == 1 else tid

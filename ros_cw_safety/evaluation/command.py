@@ -1,0 +1,182 @@
+"""
+``cw-safety eval``: run a scenario through the whole graph and score it against ground truth.
+
+Writes into ``--out``: ``report.json`` (the scorecard, nested as the issue lists it),
+``report.md`` (the same as tables), ``birdseye.png``, ``alerts_timeline.png``,
+``detection_zone.png``, and the run's raw material (``truth.jsonl``, ``recording.jsonl``,
+``graph.yaml``, ``graph.log``, ``sim.log``). ``--rescore`` scores an existing folder again
+without running anything (after a scorecard change, or to compare configurations).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from ros_cw_safety.errors import CwSafetyError
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Arguments of ``cw-safety eval``."""
+    p.add_argument('--scenario', required=True,
+                   help='shipped scenario name (fixed_site, backhoe_swing, crowded, '
+                        'sensor_dropout, elevator_hall) or a scenario YAML file')
+    p.add_argument('--duration', type=float, default=None,
+                   help='seconds of simulated time (default: the scenario\'s duration_s)')
+    p.add_argument('--out', required=True, help='output folder (created)')
+    p.add_argument('--fast', action='store_true',
+                   help='run the simulator faster than real time where the graph keeps up')
+    p.add_argument('--graph', default=None,
+                   help='bring-up file of the simulated graph (default: config/sim_graph.yaml)')
+    p.add_argument('--no-detection-zone', action='store_true',
+                   help='skip the ISO 16001-style detection-zone map (it takes a while)')
+    p.add_argument('--rescore', action='store_true',
+                   help='score the truth.jsonl and recording.jsonl already in --out again')
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return '—'
+    if isinstance(v, float):
+        return f'{v:.3f}' if abs(v) < 1000 else f'{v:.0f}'
+    return str(v)
+
+
+def report_markdown(report: dict) -> str:
+    """The scorecard as Markdown tables (one per section)."""
+    lines = [f'# Scorecard: {report.get("scenario", "")}', '']
+    run = report.get('run', {})
+    if run:
+        lines += [f'- simulated: {_fmt(run.get("simulated_s"))} s, '
+                  f'{report["perf"]["revolutions"]} revolutions, wall {_fmt(run.get("wall_s"))} s',
+                  f'- nodes: {", ".join(run.get("nodes", [])) or "none"}']
+        if run.get('left_out'):
+            lines.append(f'- not built yet (left out): {", ".join(run["left_out"])}')
+        for w in run.get('warnings', []):
+            lines.append(f'- warning: {w}')
+        lines.append('')
+    for section in ('detection', 'mot', 'identity', 'alerts', 'activities', 'perf'):
+        values = report.get(section, {})
+        lines += [f'## {section}', '', '| metric | value |', '|---|---|']
+        for k, v in values.items():
+            if isinstance(v, dict):
+                for kk, vv in v.items():
+                    lines.append(f'| {k}.{kk} | {_fmt(vv)} |')
+            elif isinstance(v, list):
+                lines.append(f'| {k} | {", ".join(map(str, v)) or "—"} |')
+            else:
+                lines.append(f'| {k} | {_fmt(v)} |')
+        lines.append('')
+    pics = report.get('pictures', {})
+    if pics:
+        lines += ['## pictures', ''] + [f'- {k}: `{v}`' for k, v in pics.items()] + ['']
+    return '\n'.join(lines)
+
+
+def summary_lines(report: dict) -> list[str]:
+    """The headline numbers, one line per section (what the demo prints)."""
+    d, m, i, a, act, p = (report[k] for k in ('detection', 'mot', 'identity', 'alerts',
+                                               'activities', 'perf'))
+    cpu = p.get('cpu_ms_per_revolution') or {}
+    return [
+        f'detection   precision {_fmt(d["precision"])}  recall {_fmt(d["recall"])}',
+        f'tracking    MOTA {_fmt(m["mota"])}  MOTP {_fmt(m["motp_m"])} m  '
+        f'IDF1 {_fmt(m["idf1"])}  ID switches {_fmt(m["id_switches"])}',
+        f'identity    accuracy {_fmt(i["accuracy"])}  '
+        f'first correct (median) {_fmt(i["time_to_first_correct_s_median"])} s',
+        f'alerts      recall {_fmt(a["recall"])}  precision {_fmt(a["precision"])}  '
+        f'latency p50/p95 {_fmt(a["latency_p50_s"])}/{_fmt(a["latency_p95_s"])} s  '
+        f'false DANGER/10 min {_fmt(a["false_danger_per_10min"])}  '
+        f'fault latency {_fmt(a["fault_latency_s"])} s',
+        f'activities  precision {_fmt(act["precision"])}  recall {_fmt(act["recall"])}',
+        f'perf        {p["revolutions"]} revolutions  e2e p50/p99 '
+        f'{_fmt(p["e2e_latency_p50_ms"])}/{_fmt(p["e2e_latency_p99_ms"])} ms  '
+        f'CPU {_fmt(cpu.get("total"))} ms/revolution',
+    ]
+
+
+def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast: bool = False,
+             graph: str | None = None, detection_zone: bool = True, rescore: bool = False,
+             log: Callable[[str], None] = print) -> dict:
+    """Run (or re-score) one scenario; write report.json, report.md and the pictures."""
+    from ros_cw_safety.evaluation import plots, scorecard
+    from ros_cw_safety.evaluation.runner import EvalError, RunOptions, run_graph
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    if rescore:
+        for name in ('truth.jsonl', 'recording.jsonl'):
+            if not (out / name).is_file():
+                raise EvalError(f'--rescore: {out / name} does not exist')
+        recording = scorecard.Recording.load(out / 'recording.jsonl')
+        wall_s = recording.meta.get('wall_s')
+    else:
+        result = run_graph(RunOptions(scenario=scenario, out_dir=out, duration_s=duration_s,
+                                      fast=fast, graph_file=Path(graph) if graph else None,
+                                      log=log))
+        recording = result.recording
+        wall_s = result.wall_s
+        recording.meta['wall_s'] = wall_s
+        recording.save(out / 'recording.jsonl')
+    truth = scorecard.load_truth(out / 'truth.jsonl')
+    if not truth.revolutions:
+        raise EvalError(f'{out / "truth.jsonl"}: the simulator recorded no revolution')
+    report: dict[str, Any] = {'scenario': scenario}
+    report.update(scorecard.score(truth, recording))
+    meta = recording.meta
+    simulated_s = len(truth.revolutions) * truth.period_ns / 1e9
+    report['run'] = {
+        'simulated_s': simulated_s,
+        'wall_s': wall_s,
+        'fast': meta.get('fast', fast),
+        'nodes': recording.nodes,
+        'left_out': meta.get('left_out', []),
+        'warnings': meta.get('warnings', []),
+        'messages': meta.get('counts', {}),
+        'sim_cpu_s': meta.get('sim_cpu_s'),
+        'sim_cpu_ms_per_revolution': (meta['sim_cpu_s'] * 1000.0 / len(truth.revolutions)
+                                      if meta.get('sim_cpu_s') else None),
+        'cpu_s_other_processes': meta.get('cpu_s_other', {}),
+    }
+    title = f'{scenario}: '
+    pics = {
+        'birdseye': str(plots.plot_birdseye(truth, recording, out / 'birdseye.png',
+                                            title + 'ground truth vs tracks (odom)')),
+        'alerts_timeline': str(plots.plot_alert_timeline(truth, recording,
+                                                         out / 'alerts_timeline.png')),
+    }
+    if detection_zone:
+        from ros_cw_safety.evaluation.detection_zone import detection_zone as zone_map
+
+        try:
+            zone = zone_map(scenario)
+        except CwSafetyError as err:
+            log(f'eval: detection-zone map skipped: {err}')
+            report['detection_zone'] = {'note': str(err)}
+        else:
+            (out / 'detection_zone.json').write_text(json.dumps(zone, indent=1))
+            pics['detection_zone'] = str(plots.plot_detection_zone(
+                zone, out / 'detection_zone.png', f'{scenario}: detection zone'))
+            report['detection_zone'] = {
+                body: {'full_detection_radius_m': r['full_detection_radius_m'],
+                       'height_m': r['height_m']}
+                for body, r in zone['bodies'].items()}
+    report['pictures'] = pics
+    (out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
+    (out / 'report.md').write_text(report_markdown(report))
+    log(f'eval: {scenario} scored in {time.monotonic() - t0:.1f} s -> {out / "report.json"}')
+    return report
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``cw-safety eval``."""
+    report = evaluate(args.scenario, Path(args.out), duration_s=args.duration, fast=args.fast,
+                      graph=args.graph, detection_zone=not args.no_detection_zone,
+                      rescore=args.rescore)
+    print('\n'.join(summary_lines(report)))
+    print(f'report: {Path(args.out) / "report.md"}')
+    return 0
