@@ -20,7 +20,6 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402 - the backend is chosen first
 import numpy as np  # noqa: E402
-
 from ros_cw_safety import contract as c  # noqa: E402
 from ros_cw_safety.evaluation import scorecard as sc  # noqa: E402
 

@@ -47,10 +47,9 @@ class GraphRecorder:
         from rclpy.event_handler import SubscriptionEventCallbacks
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile
-        from sensor_msgs.msg import PointCloud2
-
         from ros_cw_safety.ros.diagnostics import status_level, values_dict
         from ros_cw_safety.ros.qos import DIAGNOSTICS_QOS, LATCHED_QOS, RELIABLE_QOS
+        from sensor_msgs.msg import PointCloud2
 
         self._rclpy = rclpy
         self._values_dict, self._status_level = values_dict, status_level

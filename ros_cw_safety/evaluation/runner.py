@@ -35,7 +35,6 @@ from pathlib import Path
 from typing import Any, Callable
 
 import yaml
-
 from ros_cw_safety.errors import CwSafetyError
 from ros_cw_safety.evaluation.scorecard import Recording
 from ros_cw_safety.rosenv import config_dir, ros_environment
@@ -218,7 +217,7 @@ def plan_graph(graph: dict, *, scenario: str, duration_s: float | None, truth_pa
 
 # --- CPU from /proc ------------------------------------------------------------------------
 def proc_cpu_s(pid: int) -> float | None:
-    """utime + stime of a process in seconds (None when it is gone)."""
+    """CPU time (utime + stime) of a process in seconds (None when it is gone)."""
     try:
         with open(f'/proc/{pid}/stat') as f:
             fields = f.read().rsplit(')', 1)[1].split()

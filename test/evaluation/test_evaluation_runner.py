@@ -10,7 +10,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from ros_cw_safety.bringup.config import parse_bringup
 from ros_cw_safety.evaluation import runner
 from ros_cw_safety.rosenv import config_dir
