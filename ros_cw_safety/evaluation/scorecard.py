@@ -261,8 +261,10 @@ class _GroundTruth:
     def __init__(self, truth: Truth, origin_index: int) -> None:
         self.truth = truth
         self.origin_pose = truth.revolutions[origin_index]['sensor_pose']
-        self.dropouts = [(int(e['start_ns']), int(e['end_ns']))
+        self.dropouts = [(int(e['start_ns']), int(e.get('end_ns') or truth.stamps[-1] + 1))
                          for e in truth.events_of('lidar_dropout')]
+        self.silent = {int(r['stamp_ns']) for r in truth.revolutions
+                       if r.get('lidar_active') is False}
         self.workers: list[list[dict]] = []
         self.odom_xy: list[np.ndarray] = []
         for rev in truth.revolutions:
@@ -273,7 +275,8 @@ class _GroundTruth:
                                 else np.zeros((0, 2)))
 
     def in_dropout(self, stamp_ns: int) -> bool:
-        return any(s <= stamp_ns < e for s, e in self.dropouts)
+        """True while the LiDAR is silent (no revolution to score)."""
+        return stamp_ns in self.silent or any(s <= stamp_ns < e for s, e in self.dropouts)
 
     def worker_xy_odom(self, index: int, object_id: str) -> np.ndarray | None:
         for k, o in enumerate(self.workers[index]):
@@ -345,7 +348,8 @@ def score_detection(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreCo
                 continue
             rng = math.hypot(o['x_m'] - sp.get('x', 0.0), o['y_m'] - sp.get('y', 0.0))
             posture = str(o.get('posture', 'standing'))
-            key = ('standing_within_15m' if posture == 'standing' and rng <= 15.0 else
+            upright = posture in ('standing', 'walking')
+            key = ('standing_within_15m' if upright and rng <= 15.0 else
                    'crouching_within_10m' if posture == 'crouching' and rng <= 10.0 else None)
             if key:
                 bins[key][1] += 1
@@ -550,7 +554,7 @@ def danger_entries(truth: Truth, cfg: ScoreConfig) -> list[tuple[str, int, int]]
     """
     inside: dict[str, list[int]] = {}
     for rev in truth.revolutions:
-        operating = bool(rev.get('machine', {}).get('operating', True))
+        operating = bool((rev.get('machine') or {}).get('operating', True))
         for o in rev.get('objects', []):
             if o.get('class') == 'worker' and o.get('in_motion_area') and operating:
                 inside.setdefault(o['object_id'], []).append(int(rev['stamp_ns']))
@@ -660,15 +664,32 @@ def _overall_level(m: Message) -> str | None:
     return str(overall.get('level') or overall.get('message') or '')
 
 
+# The simulator's activity kinds -> the geofence's (zones.framework); kinds without a partner
+# (door states are modifiers, not agent activities) are not scored.
+ACTIVITY_KINDS = {
+    'near_machine': 'alerted_near_construction_vehicle',
+    'elevator_get_on': 'getting_on_off_elevator',
+    'elevator_get_off': 'getting_on_off_elevator',
+    'waiting': 'waiting_for_elevator',
+    'sitting': 'sitting',
+}
+
+
 def score_activities(truth: Truth, rec: Recording, cfg: ScoreConfig) -> dict:
     """Activity events (kind + start time) against the scenario's ground-truth events."""
     gt_events = sorted(
-        ((str(e.get('kind', '')), int(e.get('start_ns', e.get('stamp_ns', 0))))
-         for e in truth.events_of('activity')), key=lambda x: x[1])
+        ((ACTIVITY_KINDS.get(str(e.get('kind', '')), str(e.get('kind', ''))),
+          int(e.get('start_ns', e.get('stamp_ns', 0))))
+         for e in truth.events_of('activity')
+         if str(e.get('kind', '')) in ACTIVITY_KINDS or str(e.get('kind', '')) in
+         ACTIVITY_KINDS.values()), key=lambda x: x[1])
+    scored = set(ACTIVITY_KINDS.values())
     seen: dict[tuple[str, str, int], int] = {}
     for m in rec.topic(T_ACTIVITIES):
         for d in m.items:
             kind = str(d.get('kind', ''))
+            if kind not in scored:
+                continue  # the truth does not annotate it (e.g. calling_elevator)
             start = int(_f(d, 'start_ns', m.stamp_ns))
             seen.setdefault((kind, str(d.get('agent_id', '')), start), start)
     pred = sorted(((k, s) for (k, _, _), s in seen.items()), key=lambda x: x[1])

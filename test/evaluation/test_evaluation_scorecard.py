@@ -49,7 +49,7 @@ def make_truth(n_revs: int = 160, n_workers: int = 2, swing: bool = False,
     if dropout:
         events.append({'event': 'lidar_dropout', 'start_ns': T0 + dropout[0] * PERIOD,
                        'end_ns': T0 + dropout[1] * PERIOD})
-    events.append({'event': 'activity', 'kind': 'alerted_near_vehicle',
+    events.append({'event': 'activity', 'kind': 'near_machine',
                    'start_ns': T0 + 60 * PERIOD, 'object_id': 'worker_0'})
     return sc.Truth(revs, events)
 
@@ -109,7 +109,8 @@ def perfect_recording(truth: sc.Truth, *, shift_m: float = 0.0, swap_at: int | N
                  'revolution_stamp_ns': str(stamp)}, *agents])
         if r == 60:
             rec.add(sc.T_ACTIVITIES, stamp, recv, [
-                {'name': 'activity/alerted_near_vehicle/1', 'kind': 'alerted_near_vehicle',
+                {'name': 'activity/alerted_near_construction_vehicle/1',
+                 'kind': 'alerted_near_construction_vehicle',
                  'agent_id': '1', 'state': 'started', 'start_ns': str(stamp)}])
     return rec
 
