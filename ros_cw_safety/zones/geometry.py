@@ -1,0 +1,271 @@
+"""
+Zone geometry (shapely, pure): zones in ``odom`` or relative to the machine, the machine pose,
+and the motion area swept by the bucket, arm and upper structure over the recent past.
+
+Frames: ``odom`` is the site frame (KISS-ICP's first pose); ``base_link`` is the machine's
+upper structure: origin at the swing centre, x along the arm, z up. A zone given in
+``base_link`` swings with the machine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import shapely
+from ros_cw_safety.contract import FRAME_BASE, FRAME_ODOM
+from ros_cw_safety.zones.config import MachineConfig, MotionAreaConfig
+from shapely import affinity
+from shapely.geometry import LineString, MultiPolygon, Point, Polygon
+from shapely.geometry.base import BaseGeometry
+
+ZONE_FRAMES = (FRAME_ODOM, FRAME_BASE)
+SOURCE_CONFIGURED = 'configured'
+SOURCE_MOTION_AREA = 'motion_area'
+SOURCE_PIT = 'pit'
+MOTION_AREA_NAME = 'motion_area'
+_QUAD_SEGS = 4  # arcs of buffers: 16 segments per circle is plenty at fence scale
+
+
+@dataclass(frozen=True)
+class MachinePose:
+    """Swing centre (odom, m) and heading of the upper structure (rad, odom)."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+    def to_odom(self, geom: BaseGeometry) -> BaseGeometry:
+        """A geometry given in ``base_link`` moved into ``odom``."""
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        return affinity.affine_transform(geom, [c, -s, s, c, self.x_m, self.y_m])
+
+    def heading_point(self, distance_m: float) -> tuple[float, float]:
+        """The point ``distance_m`` ahead of the swing centre along the arm (odom)."""
+        return (self.x_m + distance_m * math.cos(self.yaw_rad),
+                self.y_m + distance_m * math.sin(self.yaw_rad))
+
+
+def machine_pose_from_sensor(
+    sensor_x_m: float, sensor_y_m: float, sensor_yaw_rad: float, cfg: MachineConfig
+) -> MachinePose:
+    """Swing centre and heading from the sensor pose in odom and the sensor's mounting offset."""
+    heading = sensor_yaw_rad - cfg.sensor_yaw_offset_rad
+    c, s = math.cos(heading), math.sin(heading)
+    ox, oy = cfg.sensor_offset_x_m, cfg.sensor_offset_y_m
+    return MachinePose(sensor_x_m - (c * ox - s * oy), sensor_y_m - (s * ox + c * oy), heading)
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rotation about z) of a unit quaternion."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+@dataclass(frozen=True)
+class Zone:
+    """
+    One fence: a polygon with a category of the space subdivision and the level it raises.
+
+    ``alert_level`` is the level an agent inside gets (CLEAR for a safe outdoor area);
+    the motion area's levels follow the machine's state instead (see alerts.py).
+    """
+
+    name: str
+    category: str  # contract.ZONE_CATEGORIES
+    alert_level: str  # CLEAR | CAUTION | DANGER
+    polygon: Polygon  # in frame_id
+    frame_id: str = FRAME_ODOM
+    source: str = SOURCE_CONFIGURED
+
+    def in_odom(self, pose: MachinePose | None) -> Polygon | None:
+        """The polygon in odom (None for a machine-relative zone while the pose is unknown)."""
+        if self.frame_id == FRAME_ODOM:
+            return self.polygon
+        if pose is None:
+            return None
+        return pose.to_odom(self.polygon)
+
+
+def machine_footprint(
+    pose: MachinePose, bucket_xy: tuple[float, float] | None, cfg: MachineConfig
+) -> Polygon:
+    """
+    What the machine occupies at one instant (odom): upper structure, tail swing, arm to bucket.
+
+    Without a bucket position the arm is assumed at full reach along the heading (fail safe).
+    """
+    half_l, half_w = cfg.body_length_m / 2.0, cfg.body_width_m / 2.0
+    body = pose.to_odom(shapely.box(-half_l, -half_w, half_l, half_w))
+    parts = [body]
+    if cfg.tail_swing_radius_m > 0.0:
+        parts.append(Point(pose.x_m, pose.y_m).buffer(cfg.tail_swing_radius_m, quad_segs=_QUAD_SEGS))
+    tip = bucket_xy if bucket_xy is not None else pose.heading_point(cfg.max_reach_m)
+    arm = LineString([(pose.x_m, pose.y_m), tip]).buffer(cfg.arm_width_m / 2.0,
+                                                         quad_segs=_QUAD_SEGS)
+    parts.append(arm)
+    return shapely.union_all(parts)
+
+
+@dataclass
+class _Chunk:
+    start_ns: int
+    end_ns: int
+    geoms: list[BaseGeometry] = field(default_factory=list)
+    union: BaseGeometry | None = None
+
+
+class SweptArea:
+    """
+    The machine's motion area: the region swept over the last ``history_s`` plus a margin.
+
+    Poses enter as keyframes (when the swing, bucket or machine moved enough, or after a
+    period); the region between consecutive keyframes is their convex hull, which covers the
+    sector swept by the arm between them. Hulls are unioned per time chunk, so one revolution
+    costs a union of three polygons and an expired chunk simply drops out.
+    """
+
+    def __init__(self, machine: MachineConfig, cfg: MotionAreaConfig) -> None:
+        self.machine = machine
+        self.cfg = cfg
+        self._chunks: list[_Chunk] = []
+        self._closed_union: BaseGeometry | None = None
+        self._last_key: tuple[int, MachinePose, tuple[float, float] | None, Polygon] | None = None
+        self._live: BaseGeometry | None = None
+        self._area: Polygon | None = None
+        self._reaches: list[tuple[int, float]] = []  # (stamp_ns, bucket reach) of keyframes
+
+    @property
+    def reach_m(self) -> float:
+        """Largest bucket reach over the history (max_reach_m when no bucket was seen)."""
+        return max((r for _, r in self._reaches), default=self.machine.max_reach_m)
+
+    @property
+    def polygon(self) -> Polygon | None:
+        """The motion area in odom (None before the first pose)."""
+        return self._area
+
+    def update(
+        self, stamp_ns: int, pose: MachinePose, bucket_xy: tuple[float, float] | None
+    ) -> Polygon:
+        """Add the machine state of one revolution; returns the motion area."""
+        foot = machine_footprint(pose, bucket_xy, self.machine)
+        chunk_ns = int(self.cfg.chunk_s * 1e9)
+        closed_changed = self._expire(stamp_ns)
+        horizon = stamp_ns - int(self.cfg.history_s * 1e9)
+        self._reaches = [(t, r) for t, r in self._reaches if t >= horizon]
+        if bucket_xy is not None:
+            self._reaches.append((stamp_ns, math.hypot(bucket_xy[0] - pose.x_m,
+                                                       bucket_xy[1] - pose.y_m)))
+        if self._last_key is None:
+            self._add_geom(stamp_ns, foot, chunk_ns)
+            self._last_key = (stamp_ns, pose, bucket_xy, foot)
+            self._live = foot
+        else:
+            last_ns, last_pose, last_bucket, last_foot = self._last_key
+            hull = shapely.union_all([last_foot, foot]).convex_hull
+            if self._is_keyframe(stamp_ns, pose, bucket_xy, last_ns, last_pose, last_bucket):
+                closed_changed |= self._add_geom(stamp_ns, hull, chunk_ns)
+                self._last_key = (stamp_ns, pose, bucket_xy, foot)
+                self._live = foot
+            else:
+                self._live = hull
+        if closed_changed:
+            closed = [c.union for c in self._chunks[:-1] if c.union is not None]
+            self._closed_union = shapely.union_all(closed) if closed else None
+        open_chunk = self._chunks[-1]
+        if open_chunk.union is None:
+            open_chunk.union = shapely.union_all(open_chunk.geoms)
+        parts = [open_chunk.union, self._live]
+        if self._closed_union is not None:
+            parts.append(self._closed_union)
+        if self.cfg.swing_circle:
+            radius = self.reach_m + self.machine.arm_width_m / 2.0
+            parts.append(Point(pose.x_m, pose.y_m).buffer(radius, quad_segs=8))
+        swept = shapely.union_all(parts)
+        if self.cfg.margin_m > 0.0:
+            swept = swept.buffer(self.cfg.margin_m, quad_segs=_QUAD_SEGS)
+        if self.cfg.simplify_m > 0.0:
+            swept = swept.simplify(self.cfg.simplify_m)
+        self._area = _largest_polygonal(swept)
+        return self._area
+
+    def _is_keyframe(self, stamp_ns: int, pose: MachinePose, bucket, last_ns: int,
+                     last_pose: MachinePose, last_bucket) -> bool:
+        cfg = self.cfg
+        if (stamp_ns - last_ns) * 1e-9 >= cfg.keyframe_period_s:
+            return True
+        dyaw = abs(math.remainder(pose.yaw_rad - last_pose.yaw_rad, math.tau))
+        if dyaw >= cfg.keyframe_yaw_rad:
+            return True
+        if math.hypot(pose.x_m - last_pose.x_m, pose.y_m - last_pose.y_m) >= cfg.keyframe_move_m:
+            return True
+        if (bucket is None) != (last_bucket is None):
+            return True
+        return bucket is not None and math.dist(bucket, last_bucket) >= cfg.keyframe_move_m
+
+    def _add_geom(self, stamp_ns: int, geom: BaseGeometry, chunk_ns: int) -> bool:
+        """Append to the open chunk; returns True when a chunk was closed."""
+        closed = False
+        if not self._chunks or stamp_ns >= self._chunks[-1].start_ns + chunk_ns:
+            closed = bool(self._chunks)
+            if self._chunks and self._chunks[-1].union is None:
+                self._chunks[-1].union = shapely.union_all(self._chunks[-1].geoms)
+            self._chunks.append(_Chunk(stamp_ns, stamp_ns))
+        chunk = self._chunks[-1]
+        chunk.geoms.append(geom)
+        chunk.end_ns = stamp_ns
+        chunk.union = None
+        return closed
+
+    def _expire(self, stamp_ns: int) -> bool:
+        horizon = stamp_ns - int(self.cfg.history_s * 1e9)
+        n = 0
+        # The open (last) chunk never expires: it holds the current pose.
+        while n < len(self._chunks) - 1 and self._chunks[n].end_ns < horizon:
+            n += 1
+        if n:
+            del self._chunks[:n]
+        return n > 0
+
+
+def _largest_polygonal(geom: BaseGeometry) -> Polygon | MultiPolygon:
+    """The polygonal part of a union result (pieces apart after travel stay apart)."""
+    if isinstance(geom, (Polygon, MultiPolygon)):
+        return geom
+    polys = [g for g in getattr(geom, 'geoms', []) if isinstance(g, Polygon)]
+    if not polys:
+        return Polygon()
+    return polys[0] if len(polys) == 1 else MultiPolygon(polys)
+
+
+def time_to_entry_s(
+    area: Polygon, x_m: float, y_m: float, vx_mps: float, vy_mps: float, horizon_s: float,
+    min_speed_mps: float,
+) -> float:
+    """
+    Seconds until a straight walk at (vx, vy) enters ``area``; inf if not within the horizon.
+
+    0 when already inside.
+    """
+    p = Point(x_m, y_m)
+    if area.is_empty:
+        return math.inf
+    if area.contains(p):
+        return 0.0
+    speed = math.hypot(vx_mps, vy_mps)
+    if speed < max(min_speed_mps, 1e-6) or horizon_s <= 0.0:
+        return math.inf
+    ray = LineString([(x_m, y_m), (x_m + vx_mps * horizon_s, y_m + vy_mps * horizon_s)])
+    hit = ray.intersection(area)
+    if hit.is_empty:
+        return math.inf
+    return p.distance(hit) / speed
+
+
+def polygon_rings(geom: BaseGeometry) -> list[list[list[float]]]:
+    """Exterior rings of a (multi)polygon as [[[x, y], ...], ...] (closed)."""
+    if geom is None or geom.is_empty:
+        return []
+    polys = geom.geoms if hasattr(geom, 'geoms') else [geom]
+    return [[[round(x, 3), round(y, 3)] for x, y in p.exterior.coords]
+            for p in polys if isinstance(p, Polygon)]
