@@ -101,6 +101,13 @@ _CH = np.arange(vlp16.CHANNELS_PER_BLOCK)
 _CHANNEL_OFFSET_US = (_CH // vlp16.LASERS) * _SEQ_US + (_CH % vlp16.LASERS) * _LASER_US
 _CHANNEL_FRACTION = _CHANNEL_OFFSET_US / _BLOCK_US  # of the azimuth gap to the next block
 _LASER_OF_CHANNEL = _CH % vlp16.LASERS
+# cos / -sin of the azimuth at 0.001 deg (a table gather is ~10x cheaper than np.cos; the
+# rounding is <= 0.0005 deg, 0.9 mm at 100 m), covering the interpolation's overshoot past 360.
+_LUT_PER_CDEG = 10
+_LUT_ANGLES = np.arange(0, 36400 * _LUT_PER_CDEG) * (np.pi / 18000.0 / _LUT_PER_CDEG)
+_COS_LUT = np.cos(_LUT_ANGLES).astype(np.float32)
+_NEG_SIN_LUT = (-np.sin(_LUT_ANGLES)).astype(np.float32)
+del _LUT_ANGLES
 
 
 @dataclass(frozen=True)
@@ -200,15 +207,9 @@ class Vlp16Decoder:
 
     def __init__(self, cfg: Vlp16DecoderConfig | None = None) -> None:
         self.cfg = cfg or Vlp16DecoderConfig()
-        elev = np.deg2rad(vlp16.LASER_ELEVATION_DEG)
-        ch_laser = _LASER_OF_CHANNEL
-        self._cos_el = np.cos(elev)[ch_laser].astype(np.float32)  # (32,)
-        self._sin_el = np.sin(elev)[ch_laser].astype(np.float32)
-        vc = vlp16.LASER_VERTICAL_CORRECTION_MM * 1e-3 if self.cfg.vertical_offset_correction \
-            else np.zeros(vlp16.LASERS)
-        self._z_offset = vc[ch_laser].astype(np.float32)
-        self._ring = vlp16.LASER_RING[ch_laser]
-        self._min_raw = self.cfg.min_range_m / vlp16.DISTANCE_RESOLUTION_M
+        self._layouts: dict[str, dict[str, np.ndarray]] = {}
+        # zero distance is "no return": never kept, whatever min_range_m says
+        self._min_raw = max(1.0, self.cfg.min_range_m / vlp16.DISTANCE_RESOLUTION_M)
         self._max_raw = self.cfg.max_range_m / vlp16.DISTANCE_RESOLUTION_M
         self._fov = None if self.cfg.full_fov else (self.cfg.fov_min_deg % 360.0,
                                                     self.cfg.fov_max_deg % 360.0)
@@ -277,69 +278,107 @@ class Vlp16Decoder:
         return DecodedPackets(pts, t_ns, az, pkt, info, stamp0)
 
     # --- internals ---------------------------------------------------------------------------
+    def _layout(self, dual: bool) -> dict[str, np.ndarray]:
+        """Per-slot constants of one return layout; slots are the 384 values in firing order."""
+        key = 'dual' if dual else 'single'
+        if key in self._layouts:
+            return self._layouts[key]
+        slots = np.arange(vlp16.BLOCKS_PER_PACKET * vlp16.CHANNELS_PER_BLOCK)
+        if dual:  # (6 firings, 32 channels, 2 returns): block = 2 * firing + return
+            per_firing = 2 * vlp16.CHANNELS_PER_BLOCK
+            firing, chan, ret = slots // per_firing, (slots % per_firing) // 2, slots % 2
+        else:  # (12 firings, 32 channels)
+            per_firing = vlp16.CHANNELS_PER_BLOCK
+            firing, chan, ret = slots // per_firing, slots % per_firing, np.zeros_like(slots)
+        laser = chan % vlp16.LASERS
+        res = vlp16.DISTANCE_RESOLUTION_M
+        elev = np.deg2rad(vlp16.LASER_ELEVATION_DEG)[laser]
+        zoff = (vlp16.LASER_VERTICAL_CORRECTION_MM * 1e-3)[laser] \
+            if self.cfg.vertical_offset_correction else np.zeros(slots.size)
+        lay = {
+            'frac': _CHANNEL_FRACTION[chan[:per_firing]].astype(np.float32),  # (per_firing,)
+            'xy_scale': (res * np.cos(elev)).astype(np.float32),
+            'z_scale': (res * np.sin(elev)).astype(np.float32),
+            'z_offset': zoff.astype(np.float32),
+            'ring': vlp16.LASER_RING[laser].astype(np.uint16),
+            'offset_ns': np.rint((firing * _BLOCK_US + _CHANNEL_OFFSET_US[chan]) * 1e3
+                                 ).astype(np.int64),
+            'ret': ret.astype(np.uint8),
+            'per_firing': np.int64(per_firing),
+        }
+        self._layouts[key] = lay
+        return lay
+
     def _decode_group(self, raw: np.ndarray, idx: np.ndarray, stamps_ns: np.ndarray,
                       info: np.ndarray, dual: bool) -> tuple[np.ndarray, ...]:
         """Decode packets ``idx`` that share one return layout (single or dual)."""
-        blocks = raw['blocks'][idx]  # (n, 12)
+        lay = self._layout(dual)
         n = idx.size
+        nslot = vlp16.BLOCKS_PER_PACKET * vlp16.CHANNELS_PER_BLOCK
+        if n == raw.size:
+            blocks = raw['blocks']
+        else:  # a plain row gather of the bytes is ~10x faster than of the structured view
+            blocks = raw.view(np.uint8).reshape(raw.size, -1)[idx].view(PACKET_DTYPE)[:, 0][
+                'blocks']
         az = blocks['azimuth'].astype(np.float32)  # (n, 12), 0.01 deg
-        dist = blocks['channels']['distance']  # (n, 12, 32)
+        dist = blocks['channels']['distance']  # (n, 12, 32) strided views
         refl = blocks['channels']['reflectivity']
         if dual:
-            # Block pairs share one firing: (n, 6 firings, 32 channels, 2 returns).
+            # Block pairs share one firing: slots (n, 6 firings, 32 channels, 2 returns).
             az = az[:, 0::2]
             dist = dist.reshape(n, 6, 2, 32).transpose(0, 1, 3, 2)
             refl = refl.reshape(n, 6, 2, 32).transpose(0, 1, 3, 2)
+        dist = dist.reshape(n, nslot)  # copies into slot (firing) order
+        refl = refl.reshape(n, nslot)
+        keep = (dist >= self._min_raw) & (dist <= self._max_raw)
+        if dual:
+            d2, r2 = dist.reshape(n, 6, 32, 2), refl.reshape(n, 6, 32, 2)
+            if self.cfg.drop_identical_second_return:
+                same = (d2[..., 1] == d2[..., 0]) & (r2[..., 1] == r2[..., 0])
+                keep.reshape(n, 6, 32, 2)[..., 1] &= ~same
+            # second block: the strongest return, or the second strongest when the last
+            # return was the strongest (then it is weaker than the first block's).
             rtype = np.empty((n, 6, 32, 2), np.uint8)
             rtype[..., 0] = RETURN_LAST
-            second_weaker = refl[..., 1] < refl[..., 0]
-            rtype[..., 1] = np.where(second_weaker, RETURN_SECOND_STRONGEST, RETURN_STRONGEST)
-            keep = dist > 0
-            if self.cfg.drop_identical_second_return:
-                same = (dist[..., 1] == dist[..., 0]) & (refl[..., 1] == refl[..., 0])
-                keep[..., 1] &= ~same
+            rtype[..., 1] = np.where(r2[..., 1] < r2[..., 0], RETURN_SECOND_STRONGEST,
+                                     RETURN_STRONGEST)
+            rtype = rtype.reshape(n, nslot)
         else:
-            dist = dist[..., None]  # (n, 12, 32, 1)
-            refl = refl[..., None]
             mode = raw['return_mode'][idx]
-            rtype = np.where(mode == vlp16.RETURN_MODE_LAST, RETURN_LAST, RETURN_STRONGEST)
-            rtype = np.broadcast_to(rtype.astype(np.uint8)[:, None, None, None], dist.shape)
-            keep = dist > 0
-        az.shape[1]
-        # Gap to the next block (pair) of the same firing stream; the last block reuses the
+            per_packet = np.where(mode == vlp16.RETURN_MODE_LAST, RETURN_LAST,
+                                  RETURN_STRONGEST).astype(np.uint8)
+        # Gap to the next block (pair) of the same firing stream; the last one reuses the
         # previous gap (the next packet is not at hand, as in the manual's example).
         gap = np.empty_like(az)
-        gap[:, :-1] = np.diff(az, axis=1)
+        np.subtract(az[:, 1:], az[:, :-1], out=gap[:, :-1])
         gap[:, :-1] %= 36000.0
         gap[:, -1] = gap[:, -2]
-        # A gap above 3 deg is no rotation speed the sensor has (1200 rpm: 0.8 deg per block):
+        # A gap above 3 deg is no rotation rate the sensor has (1200 rpm: 0.8 deg per block):
         # an inconsistent azimuth, not a reason to smear points over the circle.
         gap[gap > 300.0] = 0.0
-        # Per point azimuth (n, nb, 32), 0.01 deg.
-        pt_az = az[:, :, None] + gap[:, :, None] * _CHANNEL_FRACTION.astype(np.float32)
         span = gap[:, -1] * _CHANNEL_FRACTION[-1] + (az[:, -1] - az[:, 0]) % 36000.0
         info['azimuth_span_deg'][idx] = span * vlp16.AZIMUTH_RESOLUTION_DEG
-        # Point filters on the raw distance (2 mm units) and azimuth.
-        keep &= (dist >= self._min_raw) & (dist <= self._max_raw)
-        pt_az %= 36000.0
+        # Per slot azimuth, 0.01 deg, in [0, 36300): below the table's end, so no modulo.
+        pt_az = (az[:, :, None] + gap[:, :, None] * lay['frac']).reshape(n, nslot)
         if self._fov is not None:
+            a = pt_az % 36000.0
             lo, hi = self._fov[0] * 100.0, self._fov[1] * 100.0
-            inside = (pt_az >= lo) & (pt_az <= hi) if lo <= hi else (pt_az >= lo) | (pt_az <= hi)
-            keep &= inside[..., None]
-        sel = np.nonzero(keep)  # (packet, block, channel, return) in firing order
-        p_i, b_i, c_i = sel[0], sel[1], sel[2]
-        r = dist[sel].astype(np.float32) * np.float32(vlp16.DISTANCE_RESOLUTION_M)
-        a = pt_az[p_i, b_i, c_i] * np.float32(np.pi / 18000.0)
-        xy = r * self._cos_el[c_i]
-        out = np.empty(r.size, POINT_DTYPE)
-        out['x'] = xy * np.cos(a)
-        out['y'] = -xy * np.sin(a)
-        out['z'] = r * self._sin_el[c_i] + self._z_offset[c_i]
-        out['intensity'] = refl[sel]
-        out['ring'] = self._ring[c_i]
-        out['return_type'] = rtype[sel]
-        offset_us = b_i * _BLOCK_US + _CHANNEL_OFFSET_US[c_i]
+            keep &= (a >= lo) & (a <= hi) if lo <= hi else (a >= lo) | (a <= hi)
+        ids = np.flatnonzero(keep)
+        p_i, s_i = np.divmod(ids, nslot)
+        d = dist.ravel()[ids].astype(np.float32)
+        a_pt = pt_az.ravel()[ids]
+        li = (a_pt * np.float32(_LUT_PER_CDEG) + np.float32(0.5)).astype(np.int32)
+        xy = d * lay['xy_scale'][s_i]
+        out = np.empty(ids.size, POINT_DTYPE)
+        out['x'] = xy * _COS_LUT[li]
+        out['y'] = xy * _NEG_SIN_LUT[li]
+        out['z'] = d * lay['z_scale'][s_i] + lay['z_offset'][s_i]
+        out['intensity'] = refl.ravel()[ids]
+        out['ring'] = lay['ring'][s_i]
+        out['return_type'] = rtype.ravel()[ids] if dual else per_packet[p_i]
         pkt = idx[p_i].astype(np.int32)
-        t_ns = stamps_ns[pkt] + np.rint(offset_us * 1e3).astype(np.int64)
-        az_deg = (pt_az[p_i, b_i, c_i] * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG))
-        return out, t_ns, az_deg.astype(np.float32), pkt
+        t_ns = stamps_ns[pkt] + lay['offset_ns'][s_i]
+        a_pt = a_pt * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG)
+        a_pt[a_pt >= 360.0] -= 360.0
+        return out, t_ns, a_pt, pkt
