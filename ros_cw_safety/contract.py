@@ -79,6 +79,19 @@ CANDIDATE_DTYPE = np.dtype(
     }
 )
 
+# --- extraction labelled cloud (PointCloud2, frame velodyne) -------------------------------
+# POINT_DTYPE's fields at the same offsets, plus the point's label (points.LABEL_*, in the
+# padding byte after return_type) and the candidate id of its cluster (-1 for none).
+LABELLED_POINT_DTYPE = np.dtype(
+    {
+        'names': ['x', 'y', 'z', 'intensity', 'ring', 'return_type', 'label', 'time',
+                  'cluster_id'],
+        'formats': ['<f4', '<f4', '<f4', '<f4', '<u2', 'u1', 'u1', '<f4', '<i4'],
+        'offsets': [0, 4, 8, 12, 16, 18, 19, 20, 24],
+        'itemsize': 28,
+    }
+)
+
 # --- tracks (DiagnosticArray; status name 'track/<id>', message = class name) -----------
 TRACK_STATUS_MOVING = 'moving'
 TRACK_STATUS_STOPPING = 'stopping'

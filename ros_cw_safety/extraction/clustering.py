@@ -1,0 +1,107 @@
+"""
+Clustering of the above-ground points: voxel segmentation by region growing (26-neighbour).
+
+Region growing over occupied voxels is the connected components of the voxel adjacency
+graph; it is computed at once (sorted voxel keys, one ``searchsorted`` per half-neighbourhood
+offset, ``scipy.sparse.csgraph.connected_components``) instead of a queue per seed. A
+range-image pass adds the links voxels cannot see: the VLP-16's rings are 2 degrees apart, so
+at 20 m the same person's points on adjacent rings are 0.7 m apart vertically; vertically
+adjacent pixels of one column are linked when closer than ``vertical_gap_factor`` times the
+ring spacing at their range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ros_cw_safety.extraction.config import ClusteringConfig
+from ros_cw_safety.extraction.range_image import RangeImage, neighbour
+
+_RING_SPACING_RAD = np.radians(2.0)
+# 13 of the 26 neighbour offsets: each undirected adjacency is found once.
+_HALF_OFFSETS = np.array(
+    [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+     if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
+_BITS = 21
+_BIAS = 1 << (_BITS - 1)
+
+
+@dataclass
+class Clusters:
+    """
+    Connected components of the selected points.
+
+    ``point_index`` (M,) int64 indices of the clustered points in the revolution, ``label``
+    (M,) int32 component of each (0..K-1), ``voxel_label`` (V,) int32 and ``point_voxel``
+    (M,) int32 (each point's voxel), ``n_clusters`` K.
+    """
+
+    point_index: np.ndarray
+    label: np.ndarray
+    point_voxel: np.ndarray
+    voxel_label: np.ndarray
+    voxel_keys: np.ndarray
+    n_clusters: int
+
+
+def voxel_keys(xyz: np.ndarray, voxel_size_m: float) -> np.ndarray:
+    """Packed int64 voxel keys (21 bits per axis, +-1M voxels) of points (N, 3)."""
+    v = np.floor(xyz / voxel_size_m).astype(np.int64) + _BIAS
+    return (v[:, 0] << (2 * _BITS)) | (v[:, 1] << _BITS) | v[:, 2]
+
+
+def _offset_key(off: np.ndarray) -> int:
+    return int((off[0] << (2 * _BITS)) + (off[1] << _BITS) + off[2])
+
+
+def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
+            cfg: ClusteringConfig) -> Clusters:
+    """Region-grow the points ``select`` (N,) bool of a revolution (xyz (N, 3), sensor frame)."""
+    idx = np.flatnonzero(select)
+    if idx.size == 0:
+        z = np.zeros(0, dtype=np.int32)
+        return Clusters(idx, z, z, z, np.zeros(0, np.int64), 0)
+    keys = voxel_keys(xyz[idx].astype(np.float64), cfg.voxel_size_m)
+    ukeys, inverse = np.unique(keys, return_inverse=True)
+    inverse = inverse.astype(np.int32).reshape(-1)
+    nv = ukeys.shape[0]
+    rows, cols = [], []
+    for off in _HALF_OFFSETS:
+        nk = ukeys + _offset_key(off)
+        pos = np.searchsorted(ukeys, nk)
+        np.minimum(pos, nv - 1, out=pos)
+        hit = np.flatnonzero(ukeys[pos] == nk)
+        if hit.size:
+            rows.append(hit)
+            cols.append(pos[hit])
+    if cfg.vertical_gap_factor > 0.0:
+        # Range-image pass: the pixel one ring up in the same column.
+        local = np.full(select.shape[0], -1, dtype=np.int32)
+        local[idx] = np.arange(idx.size, dtype=np.int32)
+        up = neighbour(ri, +1)[idx]
+        ok = up >= 0
+        up_local = np.where(ok, local[np.where(ok, up, 0)], -1)
+        ok = up_local >= 0
+        if np.any(ok):
+            a = np.flatnonzero(ok)
+            b = up_local[a]
+            pa, pb = xyz[idx[a]], xyz[idx[b]]
+            gap = np.linalg.norm(pa - pb, axis=1)
+            rng = np.linalg.norm(pa, axis=1)
+            link = gap <= cfg.vertical_gap_factor * _RING_SPACING_RAD * rng + cfg.voxel_size_m
+            rows.append(inverse[a[link]])
+            cols.append(inverse[b[link]])
+    if rows:
+        r = np.concatenate(rows)
+        c = np.concatenate(cols)
+    else:
+        r = c = np.zeros(0, dtype=np.int64)
+    graph = coo_matrix((np.ones(r.shape[0], dtype=np.int8), (r, c)), shape=(nv, nv))
+    n, vlabel = connected_components(graph, directed=False)
+    vlabel = vlabel.astype(np.int32)
+    return Clusters(point_index=idx, label=vlabel[inverse], point_voxel=inverse,
+                    voxel_label=vlabel, voxel_keys=ukeys, n_clusters=int(n))

@@ -1,0 +1,348 @@
+"""
+Ground: the papers' major horizontal plane (robust fit) and local ground that follows a site.
+
+1. Major plane: MSAC over point triples drawn from the band around the prior plane (sensor
+   height and tilt, then the previous revolution's plane), refined by least squares (PCA) on
+   the inliers. It fixes "up" and the reference height ``h`` of every point.
+2. Range-image slope criterion: a point joined to its ring neighbour in the same column by a
+   segment steeper than ``vertical_angle_deg`` lies on an object surface (a person, a wall, a
+   truck side), not on the ground, unless it is the foot of that segment on flat ground.
+3. Local ground: concentric polar cells (as Patchwork++'s zones); in each cell a plane is fitted
+   to the lowest points (seeds) and refitted on its inliers. Flat cells are joined to their
+   neighbours when the height change is a walkable slope or step; a joined group is ground
+   when it contains a cell at or below the major plane (pits are ground; object tops are
+   not, because nothing links them to the ground but a steep side).
+4. A point is ground when it lies within ``ground_threshold_m`` of its cell's plane (or of an
+   adjacent ground cell's plane, for cells that straddle an edge).
+
+Heights are along the major-plane normal; horizontal positions are the sensor's x, y (the
+scanner's tilt on a machine is a few degrees, so cos(tilt) ~ 1 in the cell geometry).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from ros_cw_safety.extraction.config import GroundConfig
+from ros_cw_safety.extraction.range_image import RangeImage, neighbour
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A plane n . p + d = 0 with the unit normal ``n`` pointing up; height = n . p + d."""
+
+    normal: np.ndarray
+    d: float
+
+    def height(self, xyz: np.ndarray) -> np.ndarray:
+        """Signed height (N,) of points (N, 3) above the plane, m."""
+        n = self.normal.astype(xyz.dtype)
+        # Element-wise: BLAS gemv on (N, 3) is slower than three fused multiply-adds.
+        return xyz[:, 0] * n[0] + xyz[:, 1] * n[1] + xyz[:, 2] * n[2] + xyz.dtype.type(self.d)
+
+    @property
+    def tilt_deg(self) -> float:
+        """Angle between the plane normal and the sensor's z axis."""
+        return float(np.degrees(np.arccos(np.clip(self.normal[2], -1.0, 1.0))))
+
+
+def prior_plane(cfg: GroundConfig) -> Plane:
+    """The configured prior: ground ``sensor_height_m`` below, tilted by roll and pitch."""
+    roll, pitch = np.radians(cfg.prior_roll_deg), np.radians(cfg.prior_pitch_deg)
+    # Ground normal seen from a sensor rolled/pitched by (roll, pitch): R^T e_z.
+    n = np.array([-np.sin(pitch), np.sin(roll) * np.cos(pitch), np.cos(roll) * np.cos(pitch)])
+    return Plane(normal=n / np.linalg.norm(n), d=float(cfg.sensor_height_m))
+
+
+@dataclass
+class GroundResult:
+    """
+    Ground of one revolution.
+
+    Per point (N,): ``is_ground`` bool, ``noise`` bool (far below the local ground),
+    ``vertical`` bool (on a steep range-image segment), ``height_m`` float32 (along the
+    major-plane normal), ``above_ground_m`` float32 (height above the local ground), ``cell``
+    int32. Per cell: ``cell_ground_m`` (R*S,) float32, local ground height (filled under
+    objects from the nearest ground cell of the sector). ``plane`` is the major plane;
+    ``plane_fitted`` False when the revolution did not support a fit (the prior was used).
+    """
+
+    plane: Plane
+    plane_fitted: bool
+    plane_inliers: int
+    is_ground: np.ndarray
+    noise: np.ndarray
+    vertical: np.ndarray
+    height_m: np.ndarray
+    above_ground_m: np.ndarray
+    cell: np.ndarray
+    cell_ground_m: np.ndarray
+    n_ground_cells: int
+
+    def ground_height_at(self, x: np.ndarray, y: np.ndarray, grid: 'PolarGrid') -> np.ndarray:
+        """Local ground height (major-plane heights) at horizontal positions x, y."""
+        return self.cell_ground_m[grid.cell_of(x, y)]
+
+
+class PolarGrid:
+    """Concentric rings x azimuth sectors; cell = ring * sectors + sector."""
+
+    def __init__(self, radial_edges_m: tuple[float, ...], sectors: int) -> None:
+        self.edges = np.asarray(radial_edges_m, dtype=np.float32)
+        self.rings = len(radial_edges_m) - 1
+        self.sectors = int(sectors)
+        self.n_cells = self.rings * self.sectors
+        k = np.arange(self.n_cells)
+        # Adjacent pairs: outward along a sector and sideways around a ring (wrapping).
+        outward = k[: (self.rings - 1) * self.sectors]
+        around = k
+        self.pairs = (
+            np.concatenate([outward, around]),
+            np.concatenate([outward + self.sectors,
+                            (around // self.sectors) * self.sectors
+                            + (around % self.sectors + 1) % self.sectors]),
+        )
+
+    def cells(self, range_xy: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
+        """Cell (N,) int32 of points by horizontal range and azimuth (rad)."""
+        ring = np.searchsorted(self.edges, range_xy, side='right').astype(np.int32) - 1
+        np.clip(ring, 0, self.rings - 1, out=ring)
+        sector = ((azimuth * (self.sectors / (2.0 * np.pi))).astype(np.int32)) % self.sectors
+        return ring * self.sectors + sector
+
+    def cell_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Cell of horizontal positions."""
+        return self.cells(np.hypot(x, y), np.arctan2(y, x))
+
+
+def _cell_planes(cell: np.ndarray, x: np.ndarray, y: np.ndarray, h: np.ndarray, n_cells: int,
+                 reg: float) -> tuple[np.ndarray, ...]:
+    """Per-cell ridge least-squares plane h = mz + a (x - mx) + b (y - my) and its rms."""
+    # Raw sums in float64 (bincount's accumulator): one pass per moment, no gathers.
+    cnt = np.bincount(cell, minlength=n_cells).astype(np.float64)
+    safe = np.maximum(cnt, 1.0)
+    sx = np.bincount(cell, x, n_cells)
+    sy = np.bincount(cell, y, n_cells)
+    sz = np.bincount(cell, h, n_cells)
+    mx, my, mz = sx / safe, sy / safe, sz / safe
+    sxx = np.bincount(cell, x * x, n_cells) - sx * mx
+    sxy = np.bincount(cell, x * y, n_cells) - sx * my
+    syy = np.bincount(cell, y * y, n_cells) - sy * my
+    sxz = np.bincount(cell, x * h, n_cells) - sx * mz
+    syz = np.bincount(cell, y * h, n_cells) - sy * mz
+    szz = np.bincount(cell, h * h, n_cells) - sz * mz
+    lam = reg * cnt + 1e-9
+    aa, cc = sxx + lam, syy + lam
+    det = aa * cc - sxy * sxy
+    a = (cc * sxz - sxy * syz) / det
+    b = (aa * syz - sxy * sxz) / det
+    rss = szz - 2.0 * (a * sxz + b * syz) + a * a * sxx + 2.0 * a * b * sxy + b * b * syy
+    rms = np.sqrt(np.maximum(rss, 0.0) / safe)
+    return cnt, mx, my, mz, a, b, rms
+
+
+def _eval(cell: np.ndarray, x: np.ndarray, y: np.ndarray, mx: np.ndarray, my: np.ndarray,
+          mz: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return mz[cell] + a[cell] * (x - mx[cell]) + b[cell] * (y - my[cell])
+
+
+class GroundEstimator:
+    """Major plane + local ground for successive revolutions (keeps the last plane as prior)."""
+
+    def __init__(self, cfg: GroundConfig, seed: int = 0) -> None:
+        self.cfg = cfg
+        self.grid = PolarGrid(cfg.radial_edges_m, cfg.sectors)
+        self._prior = prior_plane(cfg)
+        self._plane = self._prior
+        self._rng = np.random.default_rng(seed)
+        self._tan_slope = float(np.tan(np.radians(cfg.max_slope_deg)))
+        self._tan_vertical = float(np.tan(np.radians(cfg.vertical_angle_deg)))
+
+    @property
+    def plane(self) -> Plane:
+        """The major plane of the last revolution (the prior before the first)."""
+        return self._plane
+
+    def reset(self) -> None:
+        """Forget the previous plane (back to the configured prior)."""
+        self._plane = self._prior
+
+    # --- 1. major plane --------------------------------------------------------------------
+    def fit_plane(self, xyz: np.ndarray, valid: np.ndarray) -> tuple[Plane, bool, int]:
+        """MSAC + least-squares refit of the major plane near the current prior."""
+        cfg = self.cfg
+        prior = self._plane
+        vi = np.flatnonzero(valid)
+        if vi.size < 3:
+            return prior, False, 0
+        # A strided subset (the range image order spreads it over the whole revolution).
+        stride = max(1, vi.size // (4 * cfg.ransac_sample_points))
+        pts = xyz[vi[::stride]].astype(np.float64)
+        band = pts[np.abs(prior.height(pts)) < cfg.prior_band_m]
+        if band.shape[0] < 20 and prior is not self._prior:
+            prior = self._prior
+            band = pts[np.abs(prior.height(pts)) < cfg.prior_band_m]
+        if band.shape[0] < 20:
+            return prior, False, 0
+        step = max(1, band.shape[0] // cfg.ransac_sample_points)
+        sample = band[::step]
+        step *= stride
+        m = sample.shape[0]
+        k = cfg.ransac_iterations
+        tri = self._rng.integers(0, m, size=(k, 3))
+        p0, p1, p2 = sample[tri[:, 0]], sample[tri[:, 1]], sample[tri[:, 2]]
+        n = np.cross(p1 - p0, p2 - p0)
+        norm = np.linalg.norm(n, axis=1)
+        ok = norm > 1e-9
+        n = n / np.where(ok, norm, 1.0)[:, None]
+        n *= np.where(n @ prior.normal < 0, -1.0, 1.0)[:, None]
+        cos_tilt = n @ self._prior.normal
+        ok &= cos_tilt >= np.cos(np.radians(cfg.max_tilt_deg))
+        # Always score the prior too, so a revolution of clutter cannot do worse than it.
+        n = np.vstack([n[ok], prior.normal[None, :]])
+        d = -np.einsum('ij,ij->i', n, np.vstack([p0[ok], -prior.d * prior.normal[None, :]]))
+        t2 = cfg.plane_inlier_m ** 2
+        res = (sample[:, 0:1] * n[:, 0] + sample[:, 1:2] * n[:, 1]
+               + sample[:, 2:3] * n[:, 2] + d)
+        cost = np.minimum(res * res, t2).sum(axis=0)
+        best = int(np.argmin(cost))
+        normal, dd = n[best], float(d[best])
+        inliers = 0
+        for _ in range(2):
+            r = sample[:, 0] * normal[0] + sample[:, 1] * normal[1] + sample[:, 2] * normal[2] + dd
+            sel = sample[np.abs(r) < cfg.plane_inlier_m]
+            inliers = sel.shape[0]
+            if inliers < 10:
+                break
+            c = sel.mean(axis=0)
+            w, v = np.linalg.eigh(np.cov((sel - c).T))
+            normal = v[:, 0] * (1.0 if v[2, 0] >= 0 else -1.0)
+            dd = -float(normal @ c)
+        if inliers < 10 or normal @ self._prior.normal < np.cos(np.radians(cfg.max_tilt_deg)):
+            return prior, False, inliers
+        return Plane(normal=normal, d=dd), True, inliers * step
+
+    # --- 2. range-image slope criterion --------------------------------------------------------
+    def vertical_points(self, ri: RangeImage, x: np.ndarray, y: np.ndarray,
+                        h: np.ndarray) -> np.ndarray:
+        """Points on steep segments to their ring neighbours (object surfaces)."""
+        # On the dense 16 x W image (one point per pixel; dual pairs share their pixel's flag).
+        idx = ri.index
+        have = idx >= 0
+        j = np.where(have, idx, 0)
+        hi, xi, yi = h[j], x[j], y[j]
+        dz = hi[1:] - hi[:-1]  # segment from row k to row k + 1
+        dxy = np.hypot(xi[1:] - xi[:-1], yi[1:] - yi[:-1])
+        seg = have[1:] & have[:-1]
+        steep = seg & (np.abs(dz) > self._tan_vertical * dxy) & (np.abs(dz) > 0.05)
+        flat = seg & ~steep
+        rows, w = idx.shape
+        steep_dn = np.zeros((rows, w), dtype=bool)
+        steep_dn[1:] = steep & (dz > 0)  # this pixel is the upper end
+        flat_dn = np.zeros((rows, w), dtype=bool)
+        flat_dn[1:] = flat
+        steep_up = np.zeros((rows, w), dtype=bool)
+        steep_up[:-1] = steep
+        # Upper end of a steep segment, or a lower end that nothing flat supports.
+        pix = steep_dn | (steep_up & ~flat_dn)
+        return pix[ri.row, ri.col]
+
+    # --- 3./4. local ground ----------------------------------------------------------------------
+    def estimate(self, xyz: np.ndarray, ri: RangeImage) -> GroundResult:
+        """Ground of one revolution (xyz (N, 3) float32 in the sensor frame)."""
+        cfg = self.cfg
+        grid = self.grid
+        nc = grid.n_cells
+        n_pts = xyz.shape[0]
+        valid = ri.valid
+        plane, fitted, n_in = self.fit_plane(xyz, valid)
+        if fitted:
+            self._plane = plane
+        xyz_clean = np.where(valid[:, None], xyz, 0.0).astype(np.float32, copy=False)
+        h = plane.height(xyz_clean).astype(np.float32)
+        x, y = xyz_clean[:, 0], xyz_clean[:, 1]
+        cell = grid.cells(ri.range_xy_m, ri.azimuth_rad)
+        vertical = self.vertical_points(ri, x, y, h) & valid
+        cand = valid & ~vertical
+        vi = np.flatnonzero(cand)
+        if vi.size == 0:
+            return self._empty(plane, fitted, n_in, valid, vertical, h, cell)
+        c = cell[vi]
+        xv, yv, hv = x[vi], y[vi], h[vi]
+        zmin = np.full(nc, np.inf, dtype=np.float32)
+        np.minimum.at(zmin, c, hv)
+        seed = hv < zmin[c] + np.float32(cfg.seed_band_m)
+        cnt, mx, my, mz, a, b, rms = _cell_planes(c[seed], xv[seed], yv[seed], hv[seed], nc,
+                                                  cfg.slope_regularisation)
+        mx, my, mz, a, b = (v.astype(np.float32) for v in (mx, my, mz, a, b))
+        flat = (cnt >= 2) & (np.hypot(a, b) <= self._tan_slope) & (rms <= cfg.max_cell_rms_m)
+        seed_cell = flat & (mz <= cfg.seed_height_m)
+        # Join flat neighbours whose heights differ by a walkable slope or step.
+        pa, pb = grid.pairs
+        dist = np.hypot(mx[pa] - mx[pb], my[pa] - my[pb])
+        join = flat[pa] & flat[pb] & (np.abs(mz[pa] - mz[pb])
+                                       <= cfg.step_m + self._tan_slope * dist)
+        g = coo_matrix((np.ones(int(join.sum()), dtype=np.int8), (pa[join], pb[join])),
+                       shape=(nc, nc))
+        _, comp = connected_components(g, directed=False)
+        comp_seeded = np.bincount(comp, seed_cell, comp.max() + 1) > 0
+        ground_cell = flat & comp_seeded[comp]
+        # Points: own cell plane, then the adjacent ground cells' planes (edge cells).
+        g_own = _eval(c, xv, yv, mx, my, mz, a, b)
+        dh = hv - g_own
+        is_g = ground_cell[c] & (dh <= cfg.ground_threshold_m) & (dh >= -cfg.below_ground_m)
+        rest = np.flatnonzero(~is_g)
+        if rest.size:
+            cr = c[rest]
+            ring, sec = cr // grid.sectors, cr % grid.sectors
+            s = grid.sectors
+            for nb in (np.minimum(ring + 1, grid.rings - 1) * s + sec,
+                       np.maximum(ring - 1, 0) * s + sec,
+                       ring * s + (sec + 1) % s, ring * s + (sec - 1) % s):
+                dn = hv[rest] - _eval(nb, xv[rest], yv[rest], mx, my, mz, a, b)
+                is_g[rest] |= ground_cell[nb] & (np.abs(dn) <= cfg.ground_threshold_m)
+        cell_ground = self._fill(np.where(ground_cell, mz, np.nan))
+        g_local = np.where(ground_cell[c], g_own, cell_ground[c])
+        above = hv - g_local
+        is_ground = np.zeros(n_pts, dtype=bool)
+        is_ground[vi] = is_g
+        noise = np.zeros(n_pts, dtype=bool)
+        noise[vi] = ~is_g & (above < -cfg.below_ground_m)
+        above_all = np.zeros(n_pts, dtype=np.float32)
+        above_all[vi] = above
+        # Points on object surfaces: height above the filled local ground of their cell.
+        vv = np.flatnonzero(vertical)
+        above_all[vv] = h[vv] - cell_ground[cell[vv]]
+        return GroundResult(plane=plane, plane_fitted=fitted, plane_inliers=n_in,
+                            is_ground=is_ground, noise=noise, vertical=vertical, height_m=h,
+                            above_ground_m=above_all, cell=cell,
+                            cell_ground_m=cell_ground.astype(np.float32),
+                            n_ground_cells=int(ground_cell.sum()))
+
+    def _fill(self, cell_h: np.ndarray) -> np.ndarray:
+        """Fill cells without ground from the nearest ground cell inward, else outward, else 0."""
+        grid = self.grid
+        img = cell_h.reshape(grid.rings, grid.sectors)
+        have = ~np.isnan(img)
+        rows = np.arange(grid.rings)[:, None]
+        idx_in = np.maximum.accumulate(np.where(have, rows, -1), axis=0)
+        idx_out = np.minimum.accumulate(np.where(have, rows, grid.rings)[::-1], axis=0)[::-1]
+        cols = np.arange(grid.sectors)[None, :]
+        inward = img[np.clip(idx_in, 0, None), cols]
+        outward = img[np.clip(idx_out, None, grid.rings - 1), cols]
+        out = np.where(idx_in >= 0, inward, np.where(idx_out < grid.rings, outward, 0.0))
+        return out.reshape(-1)
+
+    def _empty(self, plane: Plane, fitted: bool, n_in: int, valid: np.ndarray,
+               vertical: np.ndarray, h: np.ndarray, cell: np.ndarray) -> GroundResult:
+        n = valid.shape[0]
+        return GroundResult(plane=plane, plane_fitted=fitted, plane_inliers=n_in,
+                            is_ground=np.zeros(n, dtype=bool), noise=np.zeros(n, dtype=bool),
+                            vertical=vertical, height_m=h,
+                            above_ground_m=np.where(valid, h, 0.0).astype(np.float32),
+                            cell=cell, cell_ground_m=np.zeros(self.grid.n_cells, np.float32),
+                            n_ground_cells=0)

@@ -1,0 +1,180 @@
+"""
+The extraction of one revolution, in the papers' four steps (section 2.1).
+
+``Extractor(cfg).process(points, stamp_ns, sensor_pose=None)`` takes a POINT_DTYPE revolution
+(sensor frame ``velodyne``) and returns labels and cluster ids per point, the candidate table
+(contract.CANDIDATE_DTYPE) and per-stage timings:
+
+1. range image (16 rows x azimuth bins, the 7D record);
+2. ground: major plane (MSAC) + local ground, points above ground labelled;
+3. voxel region growing of the above-ground points into candidates;
+4. classification (bucket / worker / vehicle / other) and static versus moving against the
+   background (fixed scanner) or the odometry-aligned static map (moving scanner).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ros_cw_safety import contract, points as P
+from ros_cw_safety.extraction.background import StaticMap, transform
+from ros_cw_safety.extraction.classify import GroundLookup, candidates, classify
+from ros_cw_safety.extraction.clustering import cluster
+from ros_cw_safety.extraction.config import ExtractionConfig
+from ros_cw_safety.extraction.ground import GroundEstimator, GroundResult
+from ros_cw_safety.extraction.range_image import RangeImage, project
+
+_CLASS_LABEL = np.full(256, P.LABEL_OBJECT, dtype=np.uint8)
+_CLASS_LABEL[contract.CLASS_WORKER] = P.LABEL_WORKER
+_CLASS_LABEL[contract.CLASS_BUCKET] = P.LABEL_BUCKET
+_CLASS_LABEL[contract.CLASS_VEHICLE] = P.LABEL_VEHICLE
+_CLASS_LABEL[contract.CLASS_STATIC] = P.LABEL_STATIC
+STAGES = ('range_image', 'ground', 'clustering', 'classify', 'background', 'total')
+
+
+@dataclass
+class ExtractionResult:
+    """
+    One revolution's extraction.
+
+    ``label`` (N,) uint8 points.LABEL_*, ``cluster_id`` (N,) int32 (candidate id, -1 for none),
+    ``candidates`` (K,) CANDIDATE_DTYPE (sensor frame, ids 0..K-1 by range), ``timings_ms``
+    per stage (:data:`STAGES`), ``n_bad`` NaN/inf points, ``static_map_used`` False when the
+    static-versus-moving test was skipped (no pose for a moving scanner, or mode off).
+    """
+
+    stamp_ns: int
+    label: np.ndarray
+    cluster_id: np.ndarray
+    candidates: np.ndarray
+    timings_ms: dict[str, float]
+    n_bad: int
+    static_map_used: bool
+    ground: GroundResult = field(repr=False)
+    range_image: RangeImage = field(repr=False)
+
+    def labelled_points(self, points: np.ndarray) -> np.ndarray:
+        """The revolution as contract.LABELLED_POINT_DTYPE (points plus label, cluster_id)."""
+        out = np.zeros(points.shape[0], dtype=contract.LABELLED_POINT_DTYPE)
+        for name in P.POINT_DTYPE.names:
+            out[name] = points[name]
+        out['label'] = self.label
+        out['cluster_id'] = self.cluster_id
+        return out
+
+
+class Extractor:
+    """Moving-object extraction for successive revolutions of one scanner."""
+
+    def __init__(self, cfg: ExtractionConfig | None = None) -> None:
+        self.cfg = cfg or ExtractionConfig()
+        self.ground = GroundEstimator(self.cfg.ground)
+        self.static_map = StaticMap(self.cfg.background) \
+            if self.cfg.background.mode != 'off' else None
+        self._scene = 0
+
+    def reset(self) -> None:
+        """Forget the previous plane and the static map."""
+        self.ground.reset()
+        if self.static_map is not None:
+            self.static_map.reset()
+        self._scene = 0
+
+    def process(self, points: np.ndarray, stamp_ns: int,
+                sensor_pose: np.ndarray | None = None) -> ExtractionResult:
+        """
+        Extract one revolution.
+
+        ``points`` (N,) POINT_DTYPE in the sensor frame; ``stamp_ns`` the revolution's stamp;
+        ``sensor_pose`` (4, 4) odom <- velodyne at that stamp, or None (fixed mode: identity;
+        odometry mode: the static map is skipped for this revolution).
+        """
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        xyz = np.empty((points.shape[0], 3), dtype=np.float32)
+        xyz[:, 0], xyz[:, 1], xyz[:, 2] = points['x'], points['y'], points['z']
+        ri = project(xyz, points['intensity'], points['ring'],
+                     azimuth_resolution_deg=cfg.range_image.azimuth_resolution_deg,
+                     min_range_m=cfg.range_image.min_range_m,
+                     max_range_m=cfg.range_image.max_range_m, scene=self._scene)
+        self._scene += 1
+        t1 = time.perf_counter()
+        gr = self.ground.estimate(xyz, ri)
+        t2 = time.perf_counter()
+        ccfg = cfg.clustering
+        select = (ri.valid & ~gr.is_ground & ~gr.noise & (ri.range_xy_m <= ccfg.max_range_m)
+                  & (gr.above_ground_m <= ccfg.max_height_m))
+        cl = cluster(xyz, select, ri, ccfg)
+        t3 = time.perf_counter()
+        counts = np.bincount(cl.label, minlength=cl.n_clusters)
+        keep = (counts >= ccfg.min_points) & (counts <= ccfg.max_points)
+        lookup = GroundLookup(gr.cell_ground_m, self.ground.grid, gr.plane.normal, gr.plane.d)
+        cands, sel, bottom = candidates(xyz, gr.above_ground_m, gr.height_m, cl, keep, lookup,
+                                        ccfg.voxel_size_m)
+        classify(cands, bottom, cfg.classify, cfg.machine,
+                 cfg.range_image.azimuth_resolution_deg)
+        # Cluster label -> candidate id (-1: too small or too large).
+        cand_of = np.full(cl.n_clusters, -1, dtype=np.int32)
+        cand_of[sel] = cands['id'].astype(np.int32)
+        t4 = time.perf_counter()
+        static_used = self._static(xyz, cl, cand_of, cands, stamp_ns, sensor_pose)
+        t5 = time.perf_counter()
+        label, cluster_id = self._labels(points.shape[0], ri, gr, select, cl, cand_of, cands)
+        t6 = time.perf_counter()
+        timings = {
+            'range_image': (t1 - t0) * 1e3, 'ground': (t2 - t1) * 1e3,
+            'clustering': (t3 - t2) * 1e3, 'classify': (t4 - t3 + t6 - t5) * 1e3,
+            'background': (t5 - t4) * 1e3, 'total': (t6 - t0) * 1e3,
+        }
+        return ExtractionResult(stamp_ns=int(stamp_ns), label=label, cluster_id=cluster_id,
+                                candidates=cands, timings_ms=timings, n_bad=ri.n_bad,
+                                static_map_used=static_used, ground=gr, range_image=ri)
+
+    def _static(self, xyz: np.ndarray, cl, cand_of: np.ndarray, cands: np.ndarray,
+                stamp_ns: int, sensor_pose: np.ndarray | None) -> bool:
+        smap = self.static_map
+        if smap is None or cands.size == 0 and cl.point_index.size == 0:
+            return smap is not None and (sensor_pose is not None
+                                         or self.cfg.background.mode == 'fixed')
+        if sensor_pose is None:
+            if self.cfg.background.mode != 'fixed':
+                return False
+            pts = xyz[cl.point_index]
+        else:
+            pts = transform(xyz[cl.point_index], np.asarray(sensor_pose, dtype=np.float64))
+        cid = cand_of[cl.label]
+        has = cid >= 0
+        static_pt = smap.static_mask(pts[has], stamp_ns)
+        frac = np.bincount(cid[has], static_pt, cands.size) / np.maximum(
+            np.bincount(cid[has], minlength=cands.size), 1)
+        cls = cands['object_class']
+        agent = (cls == contract.CLASS_WORKER) | (cls == contract.CLASS_BUCKET)
+        static = (frac >= self.cfg.background.static_fraction) & ~agent
+        cands['moving'] = np.where(static, 0, 1).astype(np.uint8)
+        lift = static & ((cls == contract.CLASS_OTHER) | (cls == contract.CLASS_UNKNOWN))
+        cls[lift] = contract.CLASS_STATIC
+        # Learn from everything that is not an agent (workers never enter the map).
+        learn = np.ones(pts.shape[0], dtype=bool)
+        learn[has] = ~agent[cid[has]]
+        smap.update(pts[learn], stamp_ns)
+        return True
+
+    def _labels(self, n: int, ri: RangeImage, gr: GroundResult, select: np.ndarray, cl,
+                cand_of: np.ndarray, cands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        label = np.full(n, P.LABEL_UNKNOWN, dtype=np.uint8)
+        label[ri.valid & ~select] = P.LABEL_OBJECT  # above ground, beyond clustering limits
+        label[gr.is_ground] = P.LABEL_GROUND
+        label[gr.noise] = P.LABEL_NOISE
+        if ri.n_bad:
+            label[~ri.finite] = P.LABEL_NOISE
+        cluster_id = np.full(n, -1, dtype=np.int32)
+        cid = cand_of[cl.label]
+        cluster_id[cl.point_index] = cid
+        cls = cands['object_class']
+        lab = np.where(cid >= 0, _CLASS_LABEL[cls[np.maximum(cid, 0)]] if cls.size else 0,
+                       P.LABEL_NOISE)
+        label[cl.point_index] = lab
+        return label, cluster_id

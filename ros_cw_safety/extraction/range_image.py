@@ -1,0 +1,116 @@
+"""
+The papers' temporal range image: one revolution as a 16-row image of 7D records.
+
+Each pixel (layer = ring, column = azimuth bin) holds x, y, z, intensity, azimuth, layer and
+the scene number (revolution counter). With dual returns two points share a pixel; the image
+keeps the nearer one and every point keeps its own (row, column), so neighbour look-ups work
+for all points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+LAYERS = 16
+
+
+@dataclass
+class RangeImage:
+    """
+    A revolution projected into the range image.
+
+    Per point (N,): ``valid`` (finite and inside the range limits), ``finite``, ``row`` (ring, int16),
+    ``col`` (azimuth bin, int32), ``azimuth_rad`` (float32, atan2(y, x)), ``range_xy_m``
+    (horizontal range, float32). Per pixel (16, W): ``index`` (int32 point index, -1 where
+    no return); :func:`record_image` builds the 7D record (16, W, 7) from it. ``n_bad``
+    counts NaN/inf points.
+    """
+
+    valid: np.ndarray
+    finite: np.ndarray
+    row: np.ndarray
+    col: np.ndarray
+    azimuth_rad: np.ndarray
+    range_xy_m: np.ndarray
+    index: np.ndarray
+    n_bad: int
+    scene: int
+    width: int
+
+
+def project(
+    xyz: np.ndarray,
+    intensity: np.ndarray,
+    ring: np.ndarray,
+    *,
+    azimuth_resolution_deg: float,
+    min_range_m: float,
+    max_range_m: float,
+    scene: int = 0,
+) -> RangeImage:
+    """
+    Project points (xyz (N, 3) float32, sensor frame) into the range image.
+
+    ``ring`` (N,) is the laser ring by elevation (0 lowest). Invalid points (NaN/inf, out of
+    range, ring out of 0..15) get ``valid`` False and are not placed in the image.
+    """
+    n = xyz.shape[0]
+    width = int(round(360.0 / azimuth_resolution_deg))
+    x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
+    finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
+    n_bad = int(n - np.count_nonzero(finite))
+    if n_bad:
+        x = np.where(finite, x, 0.0).astype(np.float32)
+        y = np.where(finite, y, 0.0).astype(np.float32)
+    r_xy = np.hypot(x, y)
+    rng = np.sqrt(r_xy * r_xy + np.where(finite, z, 0.0) ** 2)
+    ring = ring.astype(np.int16, copy=False)
+    valid = finite & (rng >= min_range_m) & (rng <= max_range_m) & (ring >= 0) & (ring < LAYERS)
+    az = np.arctan2(y, x)
+    col = ((az * (width / (2.0 * np.pi))).astype(np.int32)) % width
+    index = np.full((LAYERS, width), -1, dtype=np.int32)
+    vi = np.flatnonzero(valid)
+    if vi.size:
+        # Farthest first so the nearer return of a dual pair is the one left in the pixel.
+        order = vi[np.argsort(-rng[vi], kind='stable')] if _has_duplicates(n, width) else vi
+        index[ring[order], col[order]] = order.astype(np.int32)
+    return RangeImage(valid=valid, finite=finite, row=np.where(valid, ring, 0).astype(np.int16), col=col,
+                      azimuth_rad=az.astype(np.float32, copy=False),
+                      range_xy_m=r_xy.astype(np.float32, copy=False), index=index,
+                      n_bad=n_bad, scene=scene, width=width)
+
+
+def _has_duplicates(n: int, width: int) -> bool:
+    # More points than pixels can only be a multi-return revolution: sort then.
+    return n > LAYERS * width * 0.55
+
+
+def neighbour(ri: RangeImage, drow: int) -> np.ndarray:
+    """Index of the point in the pixel ``drow`` rows above each point (-1 if none)."""
+    rows = ri.row.astype(np.int32) + drow
+    inside = ri.valid & (rows >= 0) & (rows < LAYERS)
+    out = np.full(ri.row.shape[0], -1, dtype=np.int32)
+    out[inside] = ri.index[rows[inside], ri.col[inside]]
+    return out
+
+
+def _image(ri: RangeImage) -> np.ndarray:
+    img = np.full((LAYERS, ri.width, 7), np.nan, dtype=np.float32)
+    img[..., 5] = np.arange(LAYERS, dtype=np.float32)[:, None]
+    img[..., 6] = ri.scene
+    return img
+
+
+def record_image(ri: RangeImage, xyz: np.ndarray, intensity: np.ndarray) -> np.ndarray:
+    """The full 7D record image (16, W, 7) float32: x, y, z, intensity, azimuth, layer, scene."""
+    img = _image(ri)
+    have = ri.index >= 0
+    idx = ri.index[have]
+    img[have, 0:3] = xyz[idx]
+    img[have, 3] = intensity[idx]
+    img[have, 4] = ri.azimuth_rad[idx]
+    img[~have, 5] = np.nan
+    img[~have, 6] = np.nan
+    return img
