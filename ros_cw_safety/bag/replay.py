@@ -375,6 +375,7 @@ class Player:
                 break
             p.loop_pass += 1
         p.state = 'stopped' if self.stopped else 'done'
+        p.rate = self.clock.rate
         self._account_playing()
         p.wall_s = self._now() - self._t_start
         if self._on_progress is not None:

@@ -140,6 +140,7 @@ class RclpySink:
         self._clock_pub = (node.create_publisher(Clock, '/clock', RELIABLE_QOS)
                            if cfg.clock else None)
         self._routes = routes
+        self._decoder_totals: dict[str, tuple[int, int]] = {}
 
     def _decoder(self, topic: str) -> Any:
         dec = self._decoders.get(topic)
@@ -175,11 +176,22 @@ class RclpySink:
 
     def finish(self) -> int:
         n = sum(self._publish_revolutions(t, d.flush()) for t, d in self._decoders.items())
+        for t, d in self._decoders.items():
+            bad, tail = self._decoder_totals.get(t, (0, 0))
+            self._decoder_totals[t] = (bad + d.bad_messages, tail + d.dropped_tail_points)
         self._decoders.clear()  # a loop pass starts a fresh assembly
         return n
 
-    def bad_messages(self) -> int:
-        return sum(d.bad_messages for d in self._decoders.values())
+    def decoder_notes(self) -> list[str]:
+        """What the VelodyneScan decoders skipped (bad messages, end-of-bag slivers)."""
+        out = []
+        for topic, (bad, tail) in sorted(self._decoder_totals.items()):
+            if bad:
+                out.append(f'{topic}: {bad} undecodable VelodyneScan messages skipped')
+            if tail:
+                out.append(f'{topic}: {tail} points after the last full revolution at the end '
+                           f'of the bag not published')
+        return out
 
 
 def _wait_for_subscribers(sink: RclpySink, timeout_s: float) -> list[str]:
@@ -310,10 +322,8 @@ def _play(bag: Bag, cfg: ReplayConfig, args: argparse.Namespace) -> int:
         if not args.quiet:
             for line in report.lines():
                 print(f'cw-safety replay: {line}', file=sys.stderr)
-            bad = sink.bad_messages()
-            if bad:
-                print(f'cw-safety replay: warning: {bad} undecodable VelodyneScan messages '
-                      f'skipped', file=sys.stderr)
+            for note in sink.decoder_notes():
+                print(f'cw-safety replay: note: {note}', file=sys.stderr)
         if progress.damage:
             print(f'cw-safety replay: error: {progress.damage}; replayed up to the damage',
                   file=sys.stderr)

@@ -15,24 +15,29 @@ import numpy as np
 
 from ros_cw_safety.bag.reader import VELODYNE_SCAN, make_typestore
 
+# The end-of-bag remainder is published only when it is nearly a whole turn.
+MIN_TAIL_COVERAGE_DEG = 300.0
+
 
 class ScanToRevolutions:
     """
     Feeds the packets of VelodyneScan CDR messages to the driver's RevolutionAssembler.
 
-    ``push(cdr)`` returns the revolutions completed by that scan (a revolution closes when the
-    next one's first packet arrives); ``flush()`` returns the last one at the end of the bag.
-    Undecodable messages are counted in ``bad_messages`` and skipped.
+    ``push(cdr)`` returns the revolutions completed by that scan (the assembler cuts per point
+    at the cut angle, so a scan whose last packet crosses it completes its own revolution);
+    ``flush()`` returns the one in progress at the end of the bag, unless it is only the few
+    points of a last packet past the cut (counted in ``dropped_tail_points``, not published: a
+    sliver is not a revolution). Undecodable messages are counted in ``bad_messages``.
     """
 
-    def __init__(self, typestore: Any = None, decoder_config: Any = None) -> None:
-        from ros_cw_safety.velodyne.decoder import Vlp16DecoderConfig
-        from ros_cw_safety.velodyne.revolution import RevolutionAssembler
+    def __init__(self, typestore: Any = None, config: Any = None) -> None:
+        from ros_cw_safety.velodyne.revolution import RevolutionAssembler, RevolutionConfig
 
         self._store = typestore if typestore is not None else make_typestore()
-        self._assembler = RevolutionAssembler(decoder_config or Vlp16DecoderConfig())
+        self._assembler = RevolutionAssembler(config or RevolutionConfig())
         self.bad_messages = 0
         self.packets = 0
+        self.dropped_tail_points = 0
 
     def push(self, cdr: bytes) -> list[Any]:
         """Revolutions completed by one VelodyneScan message."""
@@ -41,19 +46,27 @@ class ScanToRevolutions:
         except Exception:  # noqa: BLE001 - rosbags raises several types for a corrupt message
             self.bad_messages += 1
             return []
-        out: list[Any] = []
-        for pkt in scan.packets:
-            stamp_ns = int(pkt.stamp.sec) * 1_000_000_000 + int(pkt.stamp.nanosec)
-            out.extend(self._assembler.push(np.asarray(pkt.data, np.uint8).tobytes(), stamp_ns))
-            self.packets += 1
-        return out
+        packets = scan.packets
+        if not packets:
+            return []
+        # One batch per scan: the decoder is vectorised over packets.
+        payloads = np.stack([np.asarray(p.data, np.uint8) for p in packets])
+        stamps = np.array([int(p.stamp.sec) * 1_000_000_000 + int(p.stamp.nanosec)
+                           for p in packets], np.int64)
+        self.packets += len(packets)
+        return list(self._assembler.push(payloads, stamps))
 
     def flush(self) -> list[Any]:
         """The revolution still being assembled (end of the bag)."""
-        flush = getattr(self._assembler, 'flush', None)
-        if flush is None:
-            return []
-        rest = flush()
+        rest = self._assembler.flush()
         if rest is None:
             return []
-        return list(rest) if isinstance(rest, (list, tuple)) else [rest]
+        if rest.azimuth_coverage_deg < MIN_TAIL_COVERAGE_DEG:
+            self.dropped_tail_points += rest.n_points
+            return []
+        return [rest]
+
+    @property
+    def stats(self) -> Any:
+        """The assembler's running totals (packets, malformed, lost, revolutions)."""
+        return self._assembler.stats
