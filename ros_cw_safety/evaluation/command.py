@@ -98,6 +98,43 @@ def summary_lines(report: dict) -> list[str]:
     ]
 
 
+def _detection_zone_cached(scenario: str, out: Path, log: Callable[[str], None]) -> dict:
+    """The detection-zone map, reused from ``out`` when scenario and code are unchanged."""
+    import hashlib
+
+    import ros_cw_safety
+    from ros_cw_safety.evaluation.detection_zone import detection_zone as zone_map
+
+    h = hashlib.sha256()
+    pkg = Path(ros_cw_safety.__file__).parent
+    scn = Path(scenario)
+    if not scn.is_file():
+        scn = pkg / 'scenarios' / f'{scenario}.yaml'
+    files = [scn] if scn.is_file() else []
+    for sub in ('sim', 'extraction'):
+        files += sorted((pkg / sub).glob('*.py'))
+    files.append(pkg / 'evaluation' / 'detection_zone.py')
+    for f in files:
+        h.update(f.read_bytes())
+    key = h.hexdigest()
+    cache = out / 'detection_zone.json'
+    if cache.is_file():
+        try:
+            old = json.loads(cache.read_text())
+            if old.get('key') == key:
+                log('eval: detection-zone map unchanged since the last run; reused')
+                return old
+        except (OSError, ValueError):
+            pass
+    log('eval: computing the detection-zone map (test bodies on 1 m rings x 15°) ...')
+    t0 = time.monotonic()
+    zone = zone_map(scenario)
+    zone['key'] = key
+    zone['compute_s'] = time.monotonic() - t0
+    cache.write_text(json.dumps(zone))
+    return zone
+
+
 def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast: bool = False,
              graph: str | None = None, detection_zone: bool = True, rescore: bool = False,
              log: Callable[[str], None] = print) -> dict:
@@ -150,15 +187,12 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
                                                          out / 'alerts_timeline.png')),
     }
     if detection_zone:
-        from ros_cw_safety.evaluation.detection_zone import detection_zone as zone_map
-
         try:
-            zone = zone_map(scenario)
+            zone = _detection_zone_cached(scenario, out, log)
         except CwSafetyError as err:
             log(f'eval: detection-zone map skipped: {err}')
             report['detection_zone'] = {'note': str(err)}
         else:
-            (out / 'detection_zone.json').write_text(json.dumps(zone, indent=1))
             pics['detection_zone'] = str(plots.plot_detection_zone(
                 zone, out / 'detection_zone.png', f'{scenario}: detection zone'))
             report['detection_zone'] = {

@@ -73,7 +73,7 @@ def plot_birdseye(truth: sc.Truth, rec: sc.Recording, path: str | Path,
     ax.set_xlabel('x, odom [m]')
     ax.set_ylabel('y, odom [m]')
     ax.set_title(title or 'ground truth vs tracks')
-    ax.legend(loc='upper right', fontsize=8)
+    ax.legend(loc='best', fontsize=8)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
@@ -94,7 +94,7 @@ def plot_alert_timeline(truth: sc.Truth, rec: sc.Recording, path: str | Path,
     for k, oid in enumerate(workers):
         spans = [((int(r['stamp_ns']) - t0) / 1e9, period_s) for r in truth.revolutions
                  for o in r['objects'] if o['object_id'] == oid and o.get('in_motion_area')]
-        ax1.broken_barh(spans, (k - 0.4, 0.8), color='tab:red', alpha=0.6)
+        ax1.broken_barh(spans, (k - 0.4, 0.8), color='tab:red', alpha=0.6, linewidth=0)
     for s, e in ((e['start_ns'], e['end_ns']) for e in truth.events_of('lidar_dropout')):
         for ax in (ax1, ax2):
             ax.axvspan((s - t0) / 1e9, (e - t0) / 1e9, color='tab:purple', alpha=0.15)

@@ -717,7 +717,7 @@ def score_activities(truth: Truth, rec: Recording, cfg: ScoreConfig) -> dict:
     }
 
 
-def score_perf(truth: Truth, rec: Recording) -> dict:
+def score_perf(truth: Truth, gt: _GroundTruth, rec: Recording) -> dict:
     """Revolutions, end-to-end latency (last packet sent -> alert received) and CPU."""
     period = truth.period_ns
     n = len(truth.revolutions)
@@ -737,7 +737,9 @@ def score_perf(truth: Truth, rec: Recording) -> dict:
                 s = _f(overall or {}, 'revolution_stamp_ns')
                 stamp = int(s) if math.isfinite(s) else stamp
             i = truth.index_of(stamp)
-            if i is not None and (i not in first or m.recv_ns < first[i]):
+            if i is None or gt.in_dropout(int(truth.stamps[i])):
+                continue  # no revolution was sent: nothing to be late for
+            if i not in first or m.recv_ns < first[i]:
                 first[i] = m.recv_ns
         return [(r - send_end(i)) / 1e6 for i, r in first.items()]
 
@@ -794,7 +796,7 @@ def score(truth: Truth, rec: Recording, cfg: ScoreConfig | None = None) -> dict:
                         if 'geofence' in ran else absent('alerts'))
     report['activities'] = (score_activities(truth, rec, cfg)
                             if 'geofence' in ran else absent('activities'))
-    report['perf'] = score_perf(truth, rec)
+    report['perf'] = score_perf(truth, gt, rec)
     return _finite(report)
 
 

@@ -1,0 +1,148 @@
+"""
+ISO 16001-style detection-zone map, computed in-process (no ROS).
+
+A test body (a standing person, and one crouching to about 1.0 m) is placed on a polar grid
+around the machine (1 m rings x 15° radial lines, bearings relative to the upper structure's
+forward direction, centred on the swing centre; around the sensor when the scenario has no
+machine). For each grid point the simulator's pure API renders ``revolutions`` revolutions with
+the scenario's own machine and static objects (so the machine's own shadow and the truck's show)
+but without the scenario's workers, and the extraction core processes them; the point counts as
+detected when a worker candidate lies within ``match_radius_m`` of the body in at least
+``required_rate`` of the revolutions (ISO 16001: 9 of 10).
+
+To keep this affordable on a shared CPU, bodies that cannot see or merge with each other are
+placed together: one ring at a time, every ``group``-th radial line at once (60° apart by
+default, at least 1 m apart on the 1 m ring), each configuration with a fresh extractor.
+Grid points inside the machine or a static object are not testable and marked as such.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from ros_cw_safety import contract as c
+from ros_cw_safety.errors import CwSafetyError
+
+BODIES = {'standing': ('standing', 1.75), 'crouching': ('crouching', 1.75)}
+
+
+class DetectionZoneError(CwSafetyError):
+    """The detection-zone map cannot be computed (simulator or extraction not available)."""
+
+
+def _extraction_config(parameters: Mapping[str, Any] | None) -> Any:
+    from ros_cw_safety.config import from_mapping
+    from ros_cw_safety.extraction import config as X
+
+    default = X.ExtractionConfig()
+    sections = {f.name for f in dataclasses.fields(X.ExtractionConfig)}
+    kwargs = {}
+    for name, value in dict(parameters or {}).items():
+        if name in sections and isinstance(value, Mapping):
+            cls = type(getattr(default, name))
+            kwargs[name] = from_mapping(cls, dict(value), f'extraction.{name}.')
+    return X.ExtractionConfig(**kwargs)
+
+
+def _blocked(truth_objects: Sequence[dict], x: float, y: float, margin: float = 0.4) -> bool:
+    """True when (x, y) lies inside the machine or a static object (with a margin)."""
+    for o in truth_objects:
+        if o.get('class') not in ('machine', 'truck', 'cone', 'post', 'chair', 'box'):
+            continue
+        dx, dy = x - o['x_m'], y - o['y_m']
+        cy, sy = math.cos(o.get('yaw_rad', 0.0)), math.sin(o.get('yaw_rad', 0.0))
+        lx, ly = cy * dx + sy * dy, -sy * dx + cy * dy
+        if (abs(lx) <= o.get('size_x_m', 0.0) / 2 + margin
+                and abs(ly) <= o.get('size_y_m', 0.0) / 2 + margin):
+            return True
+    return False
+
+
+def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 21)),
+                   step_deg: float = 15.0, revolutions: int = 10, required_rate: float = 0.9,
+                   match_radius_m: float = 0.5, group: int = 4, t_s: float = 0.0,
+                   extraction_parameters: Mapping[str, Any] | None = None,
+                   bodies: Mapping[str, tuple[str, float]] = BODIES) -> dict[str, Any]:
+    """
+    The detection rate of each body at each grid point.
+
+    Returns ``{'scenario', 'centre', 'forward_yaw_rad', 'required_rate', 'revolutions',
+    'bodies': {name: {'rings_m', 'bearings_rad', 'rate' (rings x bearings, NaN = not
+    testable), 'height_m', 'full_detection_radius_m'}}}``; ``full_detection_radius_m`` is the
+    largest ring up to which every testable grid point is detected (None: not even the first).
+    """
+    try:
+        from ros_cw_safety.extraction.pipeline import Extractor
+        from ros_cw_safety.sim.scenario import load_scenario
+        from ros_cw_safety.sim.simulator import Simulator
+    except ModuleNotFoundError as err:
+        raise DetectionZoneError(f'needs the simulator and the extraction core ({err})') from err
+    from ros_cw_safety.evaluation.scorecard import sensor_to_site
+
+    scn = dataclasses.replace(load_scenario(scenario), workers=())
+    sim = Simulator(scn)
+    cfg = _extraction_config(extraction_parameters)
+    n0 = int(math.floor(t_s / sim.revolution_s))
+    probe = sim.revolution_index(n0).truth
+    mach = probe.get('machine')
+    if mach:
+        centre = (mach['x'], mach['y'])
+        forward = mach['yaw_undercarriage'] + mach['swing_yaw']
+    else:
+        centre = (probe['sensor_pose']['x'], probe['sensor_pose']['y'])
+        forward = probe['sensor_pose']['yaw']
+    bearings = np.radians(np.arange(0.0, 360.0, step_deg))
+    rings = np.asarray(rings_m, dtype=float)
+    out: dict[str, Any] = {'scenario': scenario, 'centre': list(centre),
+                           'forward_yaw_rad': forward, 'required_rate': required_rate,
+                           'revolutions': revolutions, 'bodies': {}}
+    for name, (posture, height) in bodies.items():
+        rate = np.full((len(rings), len(bearings)), np.nan)
+        for ri, r in enumerate(rings):
+            for g in range(group):
+                cols = list(range(g, len(bearings), group))
+                placed = {}
+                sim.clear_test_bodies()
+                for k in cols:
+                    a = forward + bearings[k]
+                    x, y = centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)
+                    if _blocked(probe['objects'], x, y):
+                        continue
+                    placed[k] = (x, y)
+                    sim.add_test_body(x, y, posture, height, object_id=f'test_{k}')
+                if not placed:
+                    continue
+                hits = dict.fromkeys(placed, 0)
+                ext = Extractor(cfg)
+                for n in range(n0, n0 + revolutions):
+                    rev = sim.revolution_index(n)
+                    res = ext.process(rev.points, rev.stamp_ns)
+                    cand = res.candidates[res.candidates['object_class'] == c.CLASS_WORKER]
+                    if len(cand) == 0:
+                        continue
+                    xyz = np.stack([cand['x'], cand['y'], cand['z']], axis=1).astype(float)
+                    site = sensor_to_site(xyz, rev.truth['sensor_pose'])[:, :2]
+                    for k, (x, y) in placed.items():
+                        if np.min(np.hypot(site[:, 0] - x, site[:, 1] - y)) <= match_radius_m:
+                            hits[k] += 1
+                for k in placed:
+                    rate[ri, k] = hits[k] / revolutions
+        sim.clear_test_bodies()
+        full = None
+        for ri, r in enumerate(rings):
+            row = rate[ri][np.isfinite(rate[ri])]
+            if len(row) and np.all(row >= required_rate):
+                full = float(r)
+            elif len(row):
+                break
+        out['bodies'][name] = {
+            'rings_m': rings.tolist(), 'bearings_rad': bearings.tolist(),
+            'rate': [[None if not math.isfinite(v) else float(v) for v in row] for row in rate],
+            'height_m': 1.0 if posture == 'crouching' else float(height),
+            'full_detection_radius_m': full,
+        }
+    return out
