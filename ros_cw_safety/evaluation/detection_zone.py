@@ -23,7 +23,6 @@ import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-
 from ros_cw_safety import contract as c
 from ros_cw_safety.errors import CwSafetyError
 
