@@ -79,13 +79,15 @@ def _box_local(o: np.ndarray, d: np.ndarray, centre: np.ndarray, yaw: np.ndarray
 
 
 def _slabs(lo: np.ndarray, ld: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    with np.errstate(divide='ignore', invalid='ignore'):
-        inv = 1.0 / ld
-        t1 = (-half - lo) * inv
-        t2 = (half - lo) * inv
-    # 0 * inf (ray parallel to a slab, origin on its plane) -> nan: treat as inside that slab.
-    tmin = np.nanmax(np.where(np.isnan(t1), -INF, np.minimum(t1, t2)), axis=-1)
-    tmax = np.nanmin(np.where(np.isnan(t2), INF, np.maximum(t1, t2)), axis=-1)
+    # a direction component of exactly 0 becomes tiny: the slab test stays finite and exact
+    ld = np.where(np.abs(ld) < 1e-12, 1e-12, ld)
+    inv = 1.0 / ld
+    t1 = (-half - lo) * inv
+    t2 = (half - lo) * inv
+    near = np.minimum(t1, t2)
+    far = np.maximum(t1, t2)
+    tmin = np.maximum(np.maximum(near[..., 0], near[..., 1]), near[..., 2])
+    tmax = np.minimum(np.minimum(far[..., 0], far[..., 1]), far[..., 2])
     return tmin, tmax
 
 

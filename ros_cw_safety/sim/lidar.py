@@ -154,7 +154,7 @@ class RayCaster:
         col_az = col_pose[:, 3] - f.azimuth_rad[:, 0]
         smid = 0.5 * (sensor_pose_a[:3] + sensor_pose_b[:3])
         smove = float(np.linalg.norm(sensor_pose_b[:2] - sensor_pose_a[:2]))
-        lasers = np.arange(16)
+        tan_w = np.tan(LASER_OMEGA)
         for i, (ba, bb) in enumerate(zip(a.bodies, b.bodies)):
             if not (ba.present or bb.present):
                 continue
@@ -167,6 +167,15 @@ class RayCaster:
             centre = 0.5 * (ca + cb)
             radius = max(ra, rb) + 0.5 * float(np.linalg.norm(cb - ca)) + smove + 0.05
             rho = math.hypot(centre[0] - smid[0], centre[1] - smid[1])
+            # lasers whose beam can reach the body's height band within its horizontal range
+            z_lo = min(ba.z_range()[0], bb.z_range()[0])
+            z_hi = max(ba.z_range()[1], bb.z_range()[1])
+            h0, h1 = max(0.0, rho - radius), rho + radius
+            za, zb = smid[2] + h0 * tan_w, smid[2] + h1 * tan_w
+            reach = (np.maximum(za, zb) + 0.05 >= z_lo) & (np.minimum(za, zb) - 0.05 <= z_hi)
+            lasers = np.flatnonzero(reach)
+            if len(lasers) == 0:
+                continue
             if rho <= radius + 0.3:
                 cols = np.arange(n_seq)
             else:

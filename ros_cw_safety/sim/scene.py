@@ -57,6 +57,18 @@ class Body:
     feet_z: float = 0.0  # terrain height under a worker
     heading: float = 0.0  # worker's facing direction (beacon in the front pocket)
 
+    def z_range(self) -> tuple[float, float]:
+        """(lowest, highest) z of any primitive surface."""
+        lo, hi = np.inf, -np.inf
+        if len(self.cap_r):
+            z = np.concatenate([self.cap_p0[:, 2] - self.cap_r, self.cap_p1[:, 2] - self.cap_r])
+            zt = np.concatenate([self.cap_p0[:, 2] + self.cap_r, self.cap_p1[:, 2] + self.cap_r])
+            lo, hi = min(lo, float(z.min())), max(hi, float(zt.max()))
+        if len(self.box_h):
+            lo = min(lo, float((self.box_c[:, 2] - self.box_h[:, 2]).min()))
+            hi = max(hi, float((self.box_c[:, 2] + self.box_h[:, 2]).max()))
+        return lo, hi
+
     def bounding_sphere(self) -> tuple[np.ndarray, float]:
         """(centre, radius) enclosing every primitive."""
         pts = [self.cap_p0, self.cap_p1, self.box_c]
