@@ -5,8 +5,9 @@
 # The simulator (`sim`) sends VLP-16 UDP packets to the driver on 127.0.0.1:2368 and iBeacon
 # advertisement datagrams to the fake BlueZ on 127.0.0.1:47110; the fake BlueZ owns org.bluez on
 # a private dbus-daemon (unix:path=/tmp/cw_safety_sim_bluez.sock), so the real bleak backend in
-# ble_scanner scans it. `cw-safety eval` replaces these three defaults with free ports and a
-# private socket, the domain id with a free one, and starts `sim` itself once the graph is up.
+# ble_scanner scans it. `cw-safety eval` replaces these defaults (and the driver's position port
+# 2369) with free ports and a private socket, the domain id with a free one, and starts `sim`
+# itself once the graph is up.
 bringup:
   domain_id: 43
   discovery_range: localhost
@@ -20,13 +21,15 @@ bringup:
 nodes:
   sim:
     command: [cw-safety, sim, --scenario, backhoe_swing, --udp, '127.0.0.1:2368',
-              --ble, '127.0.0.1:47110', --truth, sim_truth.jsonl]
+              --beacons-udp, '127.0.0.1:47110', --truth, sim_truth.jsonl]
     restart: never
   vlp16_driver:
     executable: vlp16_driver
     ros__parameters:
       input: udp
+      bind_address: 127.0.0.1
       port: 2368
+      position_port: 2369
       frame_id: velodyne
   extraction:
     executable: extraction

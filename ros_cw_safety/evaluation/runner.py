@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import fcntl
 import importlib.util
+import math
 import os
 import re
 import signal
@@ -42,6 +43,7 @@ from ros_cw_safety.rosenv import config_dir, ros_environment
 # Defaults written in config/sim_graph.yaml that the runner replaces with this run's values,
 # wherever they appear (parameters, commands, environment).
 DEFAULT_DRIVER_PORT = 2368
+DEFAULT_POSITION_PORT = 2369
 DEFAULT_BLE_ENDPOINT = '127.0.0.1:47110'
 DEFAULT_BUS_SOCKET = '/tmp/cw_safety_sim_bluez.sock'
 SIM_NODE = 'sim'
@@ -167,9 +169,11 @@ class GraphPlan:
 
 def plan_graph(graph: dict, *, scenario: str, duration_s: float | None, truth_path: Path,
                driver_port: int, ble_endpoint: str, bus_socket: str, fast: bool = False,
+               position_port: int | None = None,
                exists: Callable[[str], bool] = module_exists) -> GraphPlan:
     """Specialise the simulated graph's bring-up mapping for one run."""
     graph = _replace(graph, {DEFAULT_DRIVER_PORT: driver_port,
+                             DEFAULT_POSITION_PORT: position_port or driver_port + 1,
                              DEFAULT_BLE_ENDPOINT: ble_endpoint,
                              DEFAULT_BUS_SOCKET: bus_socket})
     nodes = dict(graph.get('nodes') or {})
@@ -213,6 +217,74 @@ def plan_graph(graph: dict, *, scenario: str, duration_s: float | None, truth_pa
     ros_nodes = [n for n, s in kept.items() if s.get('executable') or s.get('module')]
     return GraphPlan({'bringup': graph.get('bringup') or {}, 'nodes': kept}, cmd, ros_nodes,
                      left_out)
+
+
+# --- parameters that depend on the scenario -------------------------------------------------
+def scenario_parameters(scenario: str) -> dict[str, dict[str, Any]]:
+    """
+    Node parameters a site engineer would set for this installation, from the scenario.
+
+    The mounting (fixed at the site edge, or on the swinging upper structure), the sensor's
+    height, where the machine stands relative to the sensor and where the BLE antenna is: what
+    is measured once when the system is installed. Per node, nested like ``ros__parameters``.
+    """
+    from ros_cw_safety.sim.scenario import load_scenario
+    from ros_cw_safety.sim.scene import Scene
+
+    scn = load_scenario(scenario)
+    state = Scene(scn).state(0.0)
+    sx, sy, sz, syaw = (float(v) for v in state.sensor)
+    height = sz - float(scn.terrain_height(sx, sy))
+    on_machine = scn.sensor.mount == 'machine' and state.machine is not None
+    out: dict[str, dict[str, Any]] = {
+        'extraction': {
+            'ground': {'sensor_height_m': round(height, 3)},
+            'machine': {'on_machine': on_machine},
+            'background': {'mode': 'odometry' if on_machine else 'fixed'},
+        },
+    }
+    # The antenna in the sensor frame at the start (odom == the first revolution's velodyne).
+    rx, ry = float(state.receiver[0]) - sx, float(state.receiver[1]) - sy
+    c, s_ = math.cos(syaw), math.sin(syaw)
+    out['identity_fusion'] = {'antenna_x_m': round(c * rx + s_ * ry, 3),
+                              'antenna_y_m': round(-s_ * rx + c * ry, 3)}
+    m = state.machine
+    if m is not None and scn.machine is not None:
+        reach = float(scn.machine.reach_m)
+        # The sensor relative to the swing centre in the upper structure's frame (for a fixed
+        # scanner: in the frame of the heading at the start; the bucket track gives the swing).
+        h = m.upper_yaw
+        dx, dy = sx - m.x, sy - m.y
+        off_x = math.cos(h) * dx + math.sin(h) * dy
+        off_y = -math.sin(h) * dx + math.cos(h) * dy
+        yaw_off = math.remainder(syaw - h, 2 * math.pi)
+        out['geofence'] = {'machine': {
+            'sensor_offset_x_m': round(off_x, 3), 'sensor_offset_y_m': round(off_y, 3),
+            'sensor_yaw_offset_rad': round(yaw_off, 4), 'max_reach_m': round(reach, 3)}}
+        if on_machine:
+            arm_az = math.degrees(-yaw_off)
+            dist = math.hypot(off_x, off_y)
+            out['extraction']['machine'].update({
+                'arm_azimuth_deg': round(math.remainder(arm_az, 360.0), 2),
+                'reach_max_m': round(reach + dist + 0.5, 2)})
+    return out
+
+
+def _merge(base: dict, extra: dict) -> dict:
+    out = dict(base)
+    for k, v in extra.items():
+        out[k] = _merge(out.get(k) or {}, v) if isinstance(v, dict) else v
+    return out
+
+
+def apply_parameters(plan: GraphPlan, params: dict[str, dict[str, Any]]) -> None:
+    """Merge per-node parameters into the plan (the file's own values are kept where set)."""
+    for name, extra in params.items():
+        spec = plan.bringup['nodes'].get(name)
+        if spec is None:
+            continue
+        # The bring-up file wins: what is written there was chosen on purpose.
+        spec['ros__parameters'] = _merge(extra, spec.get('ros__parameters') or {})
 
 
 # --- CPU from /proc ------------------------------------------------------------------------
@@ -351,9 +423,16 @@ def run_graph(opts: RunOptions) -> RunResult:
     tmp = tempfile.TemporaryDirectory(prefix='cw_safety_eval_')
     plan = plan_graph(
         graph, scenario=opts.scenario, duration_s=opts.duration_s, truth_path=truth_path,
-        driver_port=free_udp_port(), ble_endpoint=f'127.0.0.1:{free_udp_port()}',
+        driver_port=free_udp_port(), position_port=free_udp_port(),
+        ble_endpoint=f'127.0.0.1:{free_udp_port()}',
         bus_socket=str(Path(tmp.name) / 'bluez.sock'), fast=opts.fast)
     plan.bringup['bringup'] = dict(plan.bringup['bringup'], domain_id=domain)
+    try:
+        apply_parameters(plan, scenario_parameters(opts.scenario))
+    except CwSafetyError:
+        raise
+    except Exception as err:  # noqa: BLE001 - a scenario the simulator will refuse clearly
+        opts.log(f'eval: no scenario-derived parameters ({err})')
     graph_yaml = out / 'graph.yaml'
     graph_yaml.write_text(yaml.safe_dump(plan.bringup, sort_keys=False))
     if plan.left_out:

@@ -43,7 +43,7 @@ def test_plan_gives_each_run_its_own_ports_socket_and_simulator_arguments(tmp_pa
     assert cmd[cmd.index('--duration') + 1] == '12'
     assert cmd[cmd.index('--truth') + 1] == str(tmp_path / 't.jsonl')
     assert cmd[cmd.index('--udp') + 1] == '127.0.0.1:40001'
-    assert cmd[cmd.index('--ble') + 1] == '127.0.0.1:40002'
+    assert cmd[cmd.index('--beacons-udp') + 1] == '127.0.0.1:40002'
     parse_bringup(plan.bringup, 'plan')  # still a valid bring-up file
 
 
@@ -104,3 +104,26 @@ def test_domains_are_held_until_released() -> None:
         lock_a.close()
         lock_b.close()
     assert Path('/tmp/cw_safety_test_domains').is_dir()
+
+
+def test_scenario_parameters_follow_the_mounting() -> None:
+    fixed = runner.scenario_parameters('fixed_site')
+    assert fixed['extraction']['ground']['sensor_height_m'] == pytest.approx(1.3)
+    assert fixed['extraction']['machine']['on_machine'] is False
+    assert fixed['extraction']['background']['mode'] == 'fixed'
+    swing = runner.scenario_parameters('backhoe_swing')
+    assert swing['extraction']['machine']['on_machine'] is True
+    assert swing['extraction']['background']['mode'] == 'odometry'
+    assert swing['geofence']['machine']['sensor_offset_x_m'] == pytest.approx(0.6)
+
+
+def test_the_bringup_file_wins_over_scenario_parameters(tmp_path) -> None:
+    graph = _graph()
+    graph['nodes']['extraction']['ros__parameters'] = {'ground': {'sensor_height_m': 2.5}}
+    plan = runner.plan_graph(graph, scenario='x', duration_s=1.0, truth_path=tmp_path / 't',
+                             driver_port=1, ble_endpoint='127.0.0.1:2', bus_socket='/s',
+                             exists=lambda m: True)
+    runner.apply_parameters(plan, {'extraction': {'ground': {'sensor_height_m': 1.3,
+                                                             'seed_band_m': 0.2}}})
+    ground = plan.bringup['nodes']['extraction']['ros__parameters']['ground']
+    assert ground == {'sensor_height_m': 2.5, 'seed_band_m': 0.2}
