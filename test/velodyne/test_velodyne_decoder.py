@@ -154,11 +154,11 @@ def test_real_recordings_hold_physical_invariants(shared_data) -> None:
                 pts, t = out.points, out.point_time_ns
                 rng = np.linalg.norm(xyz(pts), axis=1)
                 second = pts['return_type'] != RETURN_LAST
-                firsts = dict(zip(zip(pts['ring'][~second].tolist(), t[~second].tolist()),
-                                  rng[~second].tolist()))
+                firsts = dict(zip(zip(pts['ring'][~second].tolist(), t[~second].tolist(), strict=False),
+                                  rng[~second].tolist(), strict=False))
                 pairs = [(firsts.get(k), r) for k, r in
-                         zip(zip(pts['ring'][second].tolist(), t[second].tolist()),
-                             rng[second].tolist())]
+                         zip(zip(pts['ring'][second].tolist(), t[second].tolist(), strict=False),
+                             rng[second].tolist(), strict=False)]
                 paired = [(f, r) for f, r in pairs if f is not None]
                 assert len(paired) >= 0.85 * len(pairs) > 0
                 assert all(f > r for f, r in paired)
@@ -189,7 +189,8 @@ def test_azimuth_wrap_inside_a_packet_interpolates_across_zero() -> None:
     assert np.all((out.azimuth_deg >= 0) & (out.azimuth_deg < 360))
     unwrapped = np.unwrap(np.radians(out.azimuth_deg))
     assert np.all(np.diff(unwrapped) >= 0)
-    assert np.degrees(unwrapped[-1] - unwrapped[0]) == pytest.approx(11 * 0.4 + 0.4 * 0.8125, abs=0.01)
+    span = np.degrees(unwrapped[-1] - unwrapped[0])
+    assert span == pytest.approx(11 * 0.4 + 0.4 * 0.8125, abs=0.01)
 
 
 def test_bad_flag_truncated_and_unknown_mode_packets_are_counted_and_dropped() -> None:
