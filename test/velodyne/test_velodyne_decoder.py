@@ -154,8 +154,9 @@ def test_real_recordings_hold_physical_invariants(shared_data) -> None:
                 pts, t = out.points, out.point_time_ns
                 rng = np.linalg.norm(xyz(pts), axis=1)
                 second = pts['return_type'] != RETURN_LAST
-                firsts = dict(zip(zip(pts['ring'][~second].tolist(), t[~second].tolist(), strict=False),
-                                  rng[~second].tolist(), strict=False))
+                keys_first = zip(pts['ring'][~second].tolist(), t[~second].tolist(),
+                                 strict=True)
+                firsts = dict(zip(keys_first, rng[~second].tolist(), strict=True))
                 pairs = [(firsts.get(k), r) for k, r in
                          zip(zip(pts['ring'][second].tolist(), t[second].tolist(), strict=False),
                              rng[second].tolist(), strict=False)]
