@@ -318,6 +318,53 @@ def _per_revolution(truth: Truth, msgs: Iterable[Message]) -> dict[int, Message]
     return out
 
 
+# --- scan time -----------------------------------------------------------------------------
+# A revolution's points are in the sensor frame at each firing's time (no motion compensation,
+# like the real sensor); the rotor turns clockwise from azimuth 0 at the revolution stamp. An
+# object is seen when the rotor points at it, so the sensor pose (and the object's own
+# position) are interpolated to that fraction of the revolution: on a machine swinging at
+# 30°/s the sensor turns 3° per revolution, 0.5 m at 10 m range.
+def _scan_fraction(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Fraction of the revolution (0..1) when the rotor points at sensor-frame (x, y)."""
+    return np.mod(-np.arctan2(y, x), 2 * math.pi) / (2 * math.pi)
+
+
+def _interp_pose(a: Mapping[str, Any], b: Mapping[str, Any] | None, u: float) -> dict:
+    if b is None:
+        return dict(a)
+    out = {k: float(a.get(k, 0.0)) + u * (float(b.get(k, 0.0)) - float(a.get(k, 0.0)))
+           for k in ('x', 'y', 'z', 'pitch', 'roll')}
+    dyaw = math.remainder(float(b.get('yaw', 0.0)) - float(a.get('yaw', 0.0)), 2 * math.pi)
+    out['yaw'] = float(a.get('yaw', 0.0)) + u * dyaw
+    return out
+
+
+def _scan_time_site(xyz: np.ndarray, rev: dict, nxt: dict | None) -> np.ndarray:
+    """(N, 3) sensor-frame centroids -> site frame with the pose at their scan time."""
+    if len(xyz) == 0:
+        return np.zeros((0, 3))
+    u = _scan_fraction(xyz[:, 0], xyz[:, 1])
+    pa, pb = rev['sensor_pose'], None if nxt is None else nxt['sensor_pose']
+    return np.vstack([sensor_to_site(p[None], _interp_pose(pa, pb, float(f)))
+                      for p, f in zip(xyz, u, strict=True)])
+
+
+def _scan_time_truth(ws: list[dict], rev: dict, nxt: dict | None) -> np.ndarray:
+    """(N, 2) site-frame truth positions of ``ws`` at the time the rotor points at them."""
+    xy = np.array([[o['x_m'], o['y_m']] for o in ws], dtype=float).reshape(-1, 2)
+    if nxt is None or len(ws) == 0:
+        return xy
+    later = {o['object_id']: o for o in nxt.get('objects', [])}
+    r, t = _pose_rt(rev['sensor_pose'])
+    local = (np.c_[xy, np.zeros(len(xy))] - t) @ r
+    u = _scan_fraction(local[:, 0], local[:, 1])
+    for k, o in enumerate(ws):
+        b = later.get(o['object_id'])
+        if b is not None:
+            xy[k] += u[k] * (np.array([b['x_m'], b['y_m']]) - xy[k])
+    return xy
+
+
 # --- sections --------------------------------------------------------------------------------
 def score_detection(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreConfig) -> dict:
     """Worker candidates per revolution against visible ground-truth workers (site frame)."""
@@ -333,9 +380,10 @@ def score_detection(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreCo
         msg = per_rev.get(i)
         cands = [] if msg is None else [
             d for d in msg.items if int(d.get('object_class', -1)) == c.CLASS_WORKER]
-        cxyz = np.array([[d['x'], d['y'], d['z']] for d in cands], dtype=float)
-        c_site = sensor_to_site(cxyz, rev['sensor_pose']) if len(cands) else np.zeros((0, 3))
-        g_xy = np.array([[o['x_m'], o['y_m']] for o in ws], dtype=float).reshape(-1, 2)
+        cxyz = np.array([[d['x'], d['y'], d['z']] for d in cands], dtype=float).reshape(-1, 3)
+        nxt = truth.revolutions[i + 1] if i + 1 < len(truth.revolutions) else None
+        c_site = _scan_time_site(cxyz, rev, nxt)
+        g_xy = _scan_time_truth(ws, rev, nxt)
         pairs = match(g_xy, c_site[:, :2], cfg.match_radius_m)
         matched_g = {p[0] for p in pairs}
         visible = [_visible(o) for o in ws]
@@ -708,7 +756,7 @@ def score_activities(truth: Truth, rec: Recording, cfg: ScoreConfig) -> dict:
             matched += 1
     kinds = sorted({k for k, _ in gt_events} | {k for k, _ in pred})
     return {
-        'precision': _ratio(matched, len(pred)) if pred else (1.0 if gt_events else None),
+        'precision': _ratio(matched, len(pred)),
         'recall': _ratio(matched, len(gt_events)),
         'gt_events': len(gt_events),
         'events': len(pred),
