@@ -9,7 +9,7 @@ receive buffer, the clock mapping and the position packets' PPS/NMEA state. No p
 ``stale_timeout_s`` is an ERROR (published at once, not at the next 1 Hz report); the node
 recovers by itself when packets return.
 
-The socket (or pcap) is read in a thread of the source; a 5 ms timer on the executor drains
+The socket (or pcap) is read in a thread of the source; a 20 ms timer on the executor drains
 the queue and hands the batch to the RevolutionAssembler.
 """
 
@@ -36,7 +36,9 @@ from ros_cw_safety.velodyne.sources import KIND_DATA, PcapSource, SourceError, U
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
-_DRAIN_PERIOD_S = 0.005
+# 20 ms: batches of ~30 packets at 1508 packets/s keep the per-call numpy overhead small;
+# a revolution is published at most 20 ms after its last packet.
+_DRAIN_PERIOD_S = 0.02
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,176 @@
+"""
+VLP-16 decoder speed against velodyne-decoder, and the driver node's CPU at 1508 packets/s.
+
+    .venv/bin/python bench/bench_velodyne_decoder.py [--node-seconds 10] [--repeat 20]
+
+1. us per packet on the dual-return bag (603 packets, ../shared/data/vlp16_dual_nebula):
+   ours (Vlp16Decoder.decode on batches of 15 packets = one 10 ms drain of the node, and of
+   151 = one revolution) and velodyne-decoder 3.x on the same packets in the same run: its
+   ScanDecoder on a prebuilt PacketVector (C++ only) and what a Python driver pays to use it
+   (building the PacketVector from the bytes, or StreamDecoder.decode per packet).
+2. CPU of the whole vlp16_driver process (user + system, from /proc) while a sender process
+   replays the bag's packets over UDP at the dual-return rate, 1508 packets/s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+BAG = REPO.parent / 'shared' / 'data' / 'vlp16_dual_nebula'
+
+
+def _per_packet_us(fn, n_packets: int, repeat: int) -> float:
+    fn()  # warm-up
+    best = float('inf')
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best / n_packets * 1e6
+
+
+def bench_decoders(repeat: int) -> None:
+    import velodyne_decoder as vd
+    from ros_cw_safety.velodyne.bag_input import iter_scans
+    from ros_cw_safety.velodyne.decoder import Vlp16Decoder
+    from ros_cw_safety.velodyne.revolution import RevolutionAssembler
+
+    scans = list(iter_scans(BAG))
+    payloads = np.concatenate([s[0] for s in scans])
+    stamps = np.concatenate([s[1] for s in scans])
+    n = payloads.shape[0]
+    dec = Vlp16Decoder()
+
+    def ours(batch: int):
+        def run():
+            for i in range(0, n, batch):
+                dec.decode(payloads[i:i + batch], stamps[i:i + batch])
+        return run
+
+    def ours_assembler():
+        asm = RevolutionAssembler()
+        for i in range(0, n, 15):
+            asm.push(payloads[i:i + 15], stamps[i:i + 15])
+        asm.flush()
+
+    byts = [r.tobytes() for r in payloads]
+    secs = (stamps * 1e-9).tolist()
+    vectors = []
+    for sc in scans:
+        pv = vd.PacketVector()
+        for row, s in zip(sc[0], sc[1], strict=True):
+            pv.append(vd.VelodynePacket(s * 1e-9, row.tobytes()))
+        vectors.append(pv)
+    peer = vd.ScanDecoder(vd.Config(model=vd.Model.VLP16))
+
+    def peer_scan():
+        for pv in vectors:
+            peer.decode(pv, True)
+
+    def peer_scan_from_bytes():
+        start = 0
+        for sc in scans:
+            pv = vd.PacketVector()
+            for b, s in zip(byts[start:start + len(sc[0])], secs[start:start + len(sc[0])],
+                            strict=True):
+                pv.append(vd.VelodynePacket(s, b))
+            start += len(sc[0])
+            peer.decode(pv, True)
+
+    def peer_stream():
+        sd = vd.StreamDecoder(vd.Config(model=vd.Model.VLP16))
+        for b, s in zip(byts, secs, strict=True):
+            sd.decode(s, b, True)
+        sd.finish(True)
+
+    rows = [
+        ('ours: Vlp16Decoder.decode, batches of 15', _per_packet_us(ours(15), n, repeat)),
+        ('ours: Vlp16Decoder.decode, batches of 151', _per_packet_us(ours(151), n, repeat)),
+        ('ours: RevolutionAssembler.push (decode+clock+cut), 15', _per_packet_us(
+            ours_assembler, n, repeat)),
+        ('velodyne-decoder ScanDecoder, prebuilt PacketVector', _per_packet_us(
+            peer_scan, n, repeat)),
+        ('velodyne-decoder ScanDecoder incl. PacketVector from bytes', _per_packet_us(
+            peer_scan_from_bytes, n, repeat)),
+        ('velodyne-decoder StreamDecoder.decode per packet', _per_packet_us(
+            peer_stream, n, repeat)),
+    ]
+    print(f'decoder speed, dual-return bag, {n} packets, best of {repeat} '
+          f'(velodyne-decoder {vd.__version__}):')
+    for name, us in rows:
+        print(f'  {name:<62s} {us:7.2f} us/packet')
+
+
+def _cpu_s(pid: int) -> float:
+    with open(f'/proc/{pid}/stat') as fh:
+        parts = fh.read().rsplit(')', 1)[1].split()
+    return (int(parts[11]) + int(parts[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def bench_node(seconds: float) -> None:
+    from ros_cw_safety.rosenv import ros_environment
+    from ros_cw_safety.velodyne.bag_input import iter_scans
+
+    payloads = np.concatenate([s[0] for s in iter_scans(BAG)])
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    env = dict(os.environ)
+    env.update(ros_environment(199, 'localhost'))
+    env['PYTHONPATH'] = str(REPO)
+    log = tempfile.NamedTemporaryFile('w', suffix='.log', delete=False)  # noqa: SIM115
+    node = subprocess.Popen(
+        [sys.executable, '-m', 'ros_cw_safety.nodes.vlp16_driver', '--ros-args',
+         '-p', 'bind_address:=127.0.0.1', '-p', f'port:={port}', '-p', 'position_port:=0'],
+        env=env, stdout=log, stderr=subprocess.STDOUT)
+    time.sleep(3.0)  # start-up (imports, DDS) is not the steady state
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    period_ns = int(1e9 / 1508)
+    rows = [bytearray(r.tobytes()) for r in payloads]
+    try:
+        t_start = time.monotonic_ns()
+        cpu0 = _cpu_s(node.pid)
+        sent = 0
+        while True:
+            due = t_start + sent * period_ns
+            now = time.monotonic_ns()
+            if now - t_start > seconds * 1e9:
+                break
+            if due > now:
+                time.sleep((due - now) * 1e-9)
+            data = rows[sent % len(rows)]
+            struct.pack_into('<I', data, 1200, (time.time_ns() // 1000) % 3_600_000_000)
+            sock.sendto(data, ('127.0.0.1', port))
+            sent += 1
+        wall = (time.monotonic_ns() - t_start) * 1e-9
+        cpu = _cpu_s(node.pid) - cpu0
+    finally:
+        node.terminate()
+        node.wait(timeout=10)
+    print(f'vlp16_driver node: {sent / wall:.0f} packets/s (dual return, 10 Hz) for {wall:.1f} s:'
+          f' {100.0 * cpu / wall:.1f} % of one core (user+system of the whole process)')
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--repeat', type=int, default=20)
+    ap.add_argument('--node-seconds', type=float, default=10.0)
+    args = ap.parse_args()
+    bench_decoders(args.repeat)
+    if args.node_seconds > 0:
+        bench_node(args.node_seconds)
+
+
+if __name__ == '__main__':
+    main()
