@@ -207,7 +207,6 @@ def person_body(object_id: str, x: float, y: float, z: float, heading: float, po
     Standing height ``height_m`` (1.6–1.9 m), crouching about 1.0 m, sitting on a 0.45 m seat
     about 0.45 + 0.52 ``height_m``. ``gait_phase`` (rad) swings the legs while walking.
     """
-    k = height_m / 1.75
     fwd = np.array([math.cos(heading), math.sin(heading), 0.0])
     left = np.array([-math.sin(heading), math.cos(heading), 0.0])
     up = np.array([0.0, 0.0, 1.0])
@@ -222,14 +221,16 @@ def person_body(object_id: str, x: float, y: float, z: float, heading: float, po
         head = p(0.22, 0.0, 0.88)
         top = 0.99
     elif posture == 'sitting':
+        top = 0.45 + 0.5 * height_m  # seat height + sitting height
         legs = [(p(0.45, s * 0.11, 0.08), p(0.05, s * 0.11, 0.50)) for s in (1, -1)]
-        torso = (p(0.0, 0.0, 0.64), p(0.0, 0.0, 0.45 + 0.36 * k))
-        head = p(0.02, 0.0, 0.45 + 0.52 * k - 0.11)
-        top = 0.45 + 0.52 * k
+        torso = (p(0.0, 0.0, 0.63), p(0.0, 0.0, top - 0.40))
+        head = p(0.02, 0.0, top - 0.11)
     else:
         swing = 0.28 * math.sin(gait_phase) if posture == 'walking' else 0.0
-        legs = [(p(s * swing, s * 0.1, 0.08), p(0.0, s * 0.1, 0.47 * k)) for s in (1, -1)]
-        torso = (p(0.0, 0.0, 0.57 * k + 0.0), p(0.0, 0.0, 0.78 * k))
+        legs = [(p(s * swing, s * 0.1, 0.08), p(0.0, s * 0.1, 0.47 * height_m))
+                for s in (1, -1)]
+        # torso capsule from the hips to the shoulders (0.33 H .. 0.85 H with its radius)
+        torso = (p(0.0, 0.0, 0.43 * height_m), p(0.0, 0.0, 0.743 * height_m))
         head = p(0.0, 0.0, height_m - 0.11)
         top = height_m
     p0 = np.array([legs[0][0], legs[1][0], torso[0], head])

@@ -215,6 +215,17 @@ class Simulator:
                           cat(lab_list, np.uint8), record, active, f.seq, f.azimuth_rad[:, 0],
                           strong_m.reshape(shape), strong_refl.reshape(shape), last_m, last_refl)
 
+    def scene_truth(self, n: int) -> dict:
+        """Truth record of revolution ``n`` without casting (n_points 0, visible false)."""
+        j0, _ = self.sensor.revolution_sequences(n)
+        ta = j0 * vlp16.FIRING_SEQUENCE_S
+        sa = self.scene.state(ta)
+        objects, _ = self._truth_objects(sa, np.zeros(0, np.int32))
+        return {'stamp_ns': self.stamp_ns(ta), 'revolution': n,
+                'lidar_active': not bool(self.in_dropout(ta)),
+                'sensor_pose': T.sensor_pose_record(sa.sensor),
+                'machine': T.machine_record(sa.machine), 'objects': objects}
+
     def _labels(self, bod: np.ndarray, state: SceneState) -> np.ndarray:
         lut = np.array([P.LABEL_UNKNOWN, P.LABEL_GROUND] + [
             CLASS_LABEL.get(b.cls, P.LABEL_STATIC) for b in state.bodies], np.uint8)
@@ -228,10 +239,8 @@ class Simulator:
         for i, b in enumerate(state.bodies):
             if not b.present or b.object_id.startswith('rope_'):
                 continue
-            zone, in_area = self.scene.zone(b, state.machine)
-            if b.cls not in ('worker',):
-                in_area = in_area if b.cls == 'worker' else False
-                zone = zone if b.cls == 'worker' else self.scene.zone(b, None)[0]
+            # the motion area is about people; other objects get their space category only
+            zone, in_area = self.scene.zone(b, state.machine if b.cls == 'worker' else None)
             beacon = self.beacon_of.get(b.object_id, '')
             body_to_obj[i + 2] = len(objects)
             objects.append(T.object_record(b, zone, in_area, beacon, int(counts[i]), min_pts))

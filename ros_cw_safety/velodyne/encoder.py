@@ -17,7 +17,6 @@ strongest (or the second strongest when the strongest is also the last).
 from __future__ import annotations
 
 import numpy as np
-
 from ros_cw_safety.velodyne import vlp16
 
 CHANNEL_DTYPE = np.dtype([('distance', '<u2'), ('reflectivity', 'u1')])
