@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
 import shapely
 from ros_cw_safety.contract import FRAME_BASE, FRAME_ODOM
 from ros_cw_safety.zones.config import MachineConfig, MotionAreaConfig
@@ -86,24 +87,47 @@ class Zone:
         return pose.to_odom(self.polygon)
 
 
+def _circle(x: float, y: float, r: float, n: int = 16) -> np.ndarray:
+    a = np.linspace(0.0, math.tau, n, endpoint=False)
+    # Vertices on a slightly larger circle so the polygon contains the true disc.
+    r = r / math.cos(math.pi / n)
+    return np.column_stack([x + r * np.cos(a), y + r * np.sin(a)])
+
+
+def footprint_points(
+    pose: MachinePose, bucket_xy: tuple[float, float] | None, cfg: MachineConfig,
+    margin_m: float = 0.0,
+) -> np.ndarray:
+    """
+    (K, 2) odom points whose convex hull holds the machine at one instant, plus ``margin_m``.
+
+    Upper structure, tail swing disc, and the arm from the swing centre to the bucket (full
+    reach along the heading when no bucket is known: fail safe). Convex hulls of point sets
+    are much cheaper than unions, and the hull only adds the space between arm and body, which
+    the machine sweeps anyway.
+    """
+    half_l, half_w = cfg.body_length_m / 2.0 + margin_m, cfg.body_width_m / 2.0 + margin_m
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    corners = np.array([[-half_l, -half_w], [half_l, -half_w], [half_l, half_w],
+                        [-half_l, half_w]])
+    body = corners @ np.array([[c, s], [-s, c]]) + (pose.x_m, pose.y_m)
+    parts = [body]
+    if cfg.tail_swing_radius_m > 0.0:
+        parts.append(_circle(pose.x_m, pose.y_m, cfg.tail_swing_radius_m + margin_m))
+    tip = bucket_xy if bucket_xy is not None else pose.heading_point(cfg.max_reach_m)
+    parts.append(_circle(tip[0], tip[1], cfg.arm_width_m / 2.0 + margin_m, 8))
+    return np.vstack(parts)
+
+
+def _hull(points: np.ndarray) -> Polygon:
+    return shapely.multipoints(points).convex_hull
+
+
 def machine_footprint(
     pose: MachinePose, bucket_xy: tuple[float, float] | None, cfg: MachineConfig
 ) -> Polygon:
-    """
-    What the machine occupies at one instant (odom): upper structure, tail swing, arm to bucket.
-
-    Without a bucket position the arm is assumed at full reach along the heading (fail safe).
-    """
-    half_l, half_w = cfg.body_length_m / 2.0, cfg.body_width_m / 2.0
-    body = pose.to_odom(shapely.box(-half_l, -half_w, half_l, half_w))
-    parts = [body]
-    if cfg.tail_swing_radius_m > 0.0:
-        parts.append(Point(pose.x_m, pose.y_m).buffer(cfg.tail_swing_radius_m, quad_segs=_QUAD_SEGS))
-    tip = bucket_xy if bucket_xy is not None else pose.heading_point(cfg.max_reach_m)
-    arm = LineString([(pose.x_m, pose.y_m), tip]).buffer(cfg.arm_width_m / 2.0,
-                                                         quad_segs=_QUAD_SEGS)
-    parts.append(arm)
-    return shapely.union_all(parts)
+    """What the machine occupies at one instant (odom): the hull of :func:`footprint_points`."""
+    return _hull(footprint_points(pose, bucket_xy, cfg))
 
 
 @dataclass
@@ -133,6 +157,7 @@ class SweptArea:
         self._live: BaseGeometry | None = None
         self._area: Polygon | None = None
         self._reaches: list[tuple[int, float]] = []  # (stamp_ns, bucket reach) of keyframes
+        self._pose: MachinePose | None = None
 
     @property
     def reach_m(self) -> float:
@@ -148,27 +173,38 @@ class SweptArea:
         self, stamp_ns: int, pose: MachinePose, bucket_xy: tuple[float, float] | None
     ) -> Polygon:
         """Add the machine state of one revolution; returns the motion area."""
-        foot = machine_footprint(pose, bucket_xy, self.machine)
+        pts = footprint_points(pose, bucket_xy, self.machine, self.cfg.margin_m)
         chunk_ns = int(self.cfg.chunk_s * 1e9)
         closed_changed = self._expire(stamp_ns)
         horizon = stamp_ns - int(self.cfg.history_s * 1e9)
+        reach_before = self.reach_m
         self._reaches = [(t, r) for t, r in self._reaches if t >= horizon]
         if bucket_xy is not None:
             self._reaches.append((stamp_ns, math.hypot(bucket_xy[0] - pose.x_m,
                                                        bucket_xy[1] - pose.y_m)))
+        keyframe = True
         if self._last_key is None:
+            foot = _hull(pts)
             self._add_geom(stamp_ns, foot, chunk_ns)
-            self._last_key = (stamp_ns, pose, bucket_xy, foot)
+            self._last_key = (stamp_ns, pose, bucket_xy, pts)
             self._live = foot
         else:
-            last_ns, last_pose, last_bucket, last_foot = self._last_key
-            hull = shapely.union_all([last_foot, foot]).convex_hull
-            if self._is_keyframe(stamp_ns, pose, bucket_xy, last_ns, last_pose, last_bucket):
+            last_ns, last_pose, last_bucket, last_pts = self._last_key
+            # The hull of two consecutive footprints covers the sector swept between them.
+            hull = _hull(np.vstack([last_pts, pts]))
+            keyframe = self._is_keyframe(stamp_ns, pose, bucket_xy, last_ns, last_pose,
+                                         last_bucket)
+            if keyframe:
                 closed_changed |= self._add_geom(stamp_ns, hull, chunk_ns)
-                self._last_key = (stamp_ns, pose, bucket_xy, foot)
-                self._live = foot
+                self._last_key = (stamp_ns, pose, bucket_xy, pts)
+                self._live = _hull(pts)
             else:
                 self._live = hull
+        if (not keyframe and not closed_changed and self._area is not None
+                and math.isclose(self.reach_m, reach_before) and self._pose == pose
+                and self._live.within(self._area)):
+            return self._area  # nothing new was swept: skip the unions
+        self._pose = pose
         if closed_changed:
             closed = [c.union for c in self._chunks[:-1] if c.union is not None]
             self._closed_union = shapely.union_all(closed) if closed else None
@@ -179,11 +215,9 @@ class SweptArea:
         if self._closed_union is not None:
             parts.append(self._closed_union)
         if self.cfg.swing_circle:
-            radius = self.reach_m + self.machine.arm_width_m / 2.0
-            parts.append(Point(pose.x_m, pose.y_m).buffer(radius, quad_segs=8))
+            radius = self.reach_m + self.machine.arm_width_m / 2.0 + self.cfg.margin_m
+            parts.append(shapely.Polygon(_circle(pose.x_m, pose.y_m, radius, 32)))
         swept = shapely.union_all(parts)
-        if self.cfg.margin_m > 0.0:
-            swept = swept.buffer(self.cfg.margin_m, quad_segs=_QUAD_SEGS)
         if self.cfg.simplify_m > 0.0:
             swept = swept.simplify(self.cfg.simplify_m)
         self._area = _largest_polygonal(swept)
@@ -214,7 +248,7 @@ class SweptArea:
         chunk = self._chunks[-1]
         chunk.geoms.append(geom)
         chunk.end_ns = stamp_ns
-        chunk.union = None
+        chunk.union = geom if chunk.union is None else shapely.union_all([chunk.union, geom])
         return closed
 
     def _expire(self, stamp_ns: int) -> bool:

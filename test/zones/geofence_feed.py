@@ -33,6 +33,7 @@ class Feed:
         self.workers: dict[int, tuple[float, float]] = {}
         self.names: dict[int, str] = {}
         self.bucket = (5.0, 0.0)
+        self.bucket_velocity = (0.5, 0.0)  # a moving bucket: the machine is operated
         self.send = {'points': True, 'odom': True, 'tracks': True, 'identified': False}
         self.changed_at: dict[int, float] = {}  # track id -> monotonic time of the last move
         self._lock = threading.Lock()
@@ -70,8 +71,9 @@ class Feed:
         rows = [(99, 'bucket', *self.bucket)] + [(i, 'worker', x, y)
                                                   for i, (x, y) in sorted(self.workers.items())]
         for tid, cls, x, y in rows:
-            v = {'id': tid, 'class': cls, 'x_m': x, 'y_m': y, 'z_m': -1.0, 'vx_mps': 0.0,
-                 'vy_mps': 0.0, 'size_x_m': 0.5, 'size_y_m': 0.5, 'size_z_m': 1.7,
+            vx, vy = self.bucket_velocity if cls == 'bucket' else (0.0, 0.0)
+            v = {'id': tid, 'class': cls, 'x_m': x, 'y_m': y, 'z_m': -1.0, 'vx_mps': vx,
+                 'vy_mps': vy, 'size_x_m': 0.5, 'size_y_m': 0.5, 'size_z_m': 1.7,
                  'height_m': 1.7, 'status': 'stopping', 'occluded': False, 'confirmed': True,
                  'age_s': 5.0, 'last_seen_ns': stamp_ns, 'pos_std_m': 0.05}
             if identified:

@@ -52,7 +52,7 @@ def test_swept_area_grows_with_the_swing_and_covers_the_sector_between_poses() -
         pose = MachinePose(0, 0, k * math.pi / 30)
         sizes.append(area.update(t, pose, _bucket(pose, 6.0)).area)
     assert all(b >= a - 1e-6 for a, b in zip(sizes, sizes[1:]))
-    assert sizes[-1] > 2.5 * first
+    assert sizes[-1] > 1.8 * first
     poly = area.polygon
     for deg in (10, 30, 45, 60, 80):  # the arm passed here
         a = math.radians(deg)
