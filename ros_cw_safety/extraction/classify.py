@@ -21,18 +21,20 @@ from ros_cw_safety.extraction.config import ClassifyConfig, MachineConfig
 
 _PERSON_WIDTH_M = 0.45
 _PERSON_HEIGHT_M = 1.7
-_RING_SPACING_RAD = np.radians(2.0)
+_ELEVATIONS_RAD = np.radians(np.arange(-15.0, 16.0, 2.0))
 
 
 def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
                cl: Clusters, keep: np.ndarray, ground_at_centroid: 'GroundLookup',
-               voxel_size_m: float) -> np.ndarray:
+               voxel_size_m: float) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """
     Candidate table (K,) CANDIDATE_DTYPE of the clusters flagged in ``keep`` (n_clusters,).
 
     ``above_ground`` and ``height`` (N,) are per-point heights above the local ground and the
     major plane; ``ground_at_centroid(x, y)`` gives the local ground (major-plane height) and
     its sensor-frame z at positions. Ids are 0..K-1 by increasing range; class UNKNOWN.
+    Returns (table, cluster of each row, extras: ``bottom_m`` lowest point above ground,
+    ``width_m`` extent across the line of sight).
     """
     k = cl.n_clusters
     lab = cl.label
@@ -55,6 +57,13 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     bottom[nonempty] = np.minimum.reduceat(ag, st)
     cen = np.stack([np.bincount(lab, pts[:, i], k) / safe for i in range(3)], axis=1)
     vox = np.bincount(cl.voxel_label, minlength=k)
+    # Width across the line of sight: azimuth span (relative to the centroid) times range.
+    az = np.arctan2(ps[:, 1], ps[:, 0])
+    cen_az = np.arctan2(cen[:, 1], cen[:, 0])
+    rel = (az - cen_az[lab[order]] + np.pi) % (2 * np.pi) - np.pi
+    span = np.zeros(k)
+    span[nonempty] = np.maximum.reduceat(rel, st) - np.minimum.reduceat(rel, st)
+    width = span * np.hypot(cen[:, 0], cen[:, 1])
     sel = np.flatnonzero(keep & nonempty)
     rng = np.hypot(cen[sel, 0], cen[sel, 1])
     sel = sel[np.argsort(rng, kind='stable')]
@@ -72,7 +81,7 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     out['range_m'] = np.hypot(cen[sel, 0], cen[sel, 1])
     out['volume_m3'] = vox[sel] * voxel_size_m ** 3
     out['n_points'] = cnt[sel]
-    return out, sel, bottom[sel]
+    return out, sel, {'bottom_m': bottom[sel], 'width_m': width[sel]}
 
 
 class GroundLookup:
@@ -90,16 +99,24 @@ class GroundLookup:
         return g, z
 
 
-def expected_person_points(range_m: np.ndarray, azimuth_resolution_deg: float) -> np.ndarray:
-    """Points a standing person returns at a horizontal range (one return per laser)."""
-    r = np.maximum(range_m, 0.5)
+def expected_person_points(range_m: np.ndarray, azimuth_resolution_deg: float,
+                           sensor_height_m: float) -> np.ndarray:
+    """
+    Points a standing person returns at a horizontal range (one return per laser).
+
+    Counts the lasers whose beam passes between the ground and the person's head at that range,
+    so the blind zone under the lowest laser near the sensor is not held against a candidate.
+    """
+    r = np.maximum(np.asarray(range_m, dtype=np.float64), 0.5)
     cols = _PERSON_WIDTH_M / (r * np.radians(azimuth_resolution_deg))
-    rings = np.clip(_PERSON_HEIGHT_M / (r * _RING_SPACING_RAD), 1.0, 16.0)
-    return cols * rings
+    z = sensor_height_m + r[:, None] * np.tan(_ELEVATIONS_RAD)[None, :]
+    rings = np.count_nonzero((z >= 0.0) & (z <= _PERSON_HEIGHT_M), axis=1)
+    return cols * np.maximum(rings, 1)
 
 
-def classify(cands: np.ndarray, bottom_m: np.ndarray, cfg: ClassifyConfig,
-             machine: MachineConfig, azimuth_resolution_deg: float) -> None:
+def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConfig,
+             machine: MachineConfig, azimuth_resolution_deg: float,
+             sensor_height_m: float) -> None:
     """Set ``object_class`` of the candidate table in place (geometry, then the bucket rule)."""
     if cands.size == 0:
         return
@@ -109,12 +126,12 @@ def classify(cands: np.ndarray, bottom_m: np.ndarray, cfg: ClassifyConfig,
     h = cands['height_m']
     rng = cands['range_m']
     dense = cands['n_points'] >= cfg.worker_min_density * expected_person_points(
-        rng, azimuth_resolution_deg)
+        rng, azimuth_resolution_deg, sensor_height_m)
     worker = ((h >= cfg.worker_min_height_m) & (h <= cfg.worker_max_height_m)
               & (long_side <= cfg.worker_max_footprint_m)
-              & (long_side >= cfg.worker_min_footprint_m)
+              & (extras['width_m'] >= cfg.worker_min_width_m)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
-              & (bottom_m <= cfg.worker_max_bottom_m) & dense)
+              & (extras['bottom_m'] <= cfg.worker_max_bottom_m) & dense)
     vehicle = (long_side >= cfg.vehicle_min_length_m) & (h >= cfg.vehicle_min_height_m)
     cls = np.full(cands.size, contract.CLASS_OTHER, dtype=np.uint8)
     cls[vehicle] = contract.CLASS_VEHICLE

@@ -103,5 +103,41 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     graph = coo_matrix((np.ones(r.shape[0], dtype=np.int8), (r, c)), shape=(nv, nv))
     n, vlabel = connected_components(graph, directed=False)
     vlabel = vlabel.astype(np.int32)
+    if cfg.merge_gap_m >= 0.0 and n > 1:
+        n, vlabel = _merge_columns(xyz[idx], vlabel[inverse], vlabel, n, cfg)
     return Clusters(point_index=idx, label=vlabel[inverse], point_voxel=inverse,
                     voxel_label=vlabel, voxel_keys=ukeys, n_clusters=int(n))
+
+
+def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: int,
+                   cfg: ClusteringConfig) -> tuple[int, np.ndarray]:
+    """
+    Merge clusters stacked over one footprint (a person whose middle rings were occluded).
+
+    Two clusters merge when their horizontal boxes overlap within ``merge_gap_m`` and the
+    vertical gap between them is at most ``merge_vertical_gap_m``.
+    """
+    order = np.argsort(label, kind='stable')
+    cnt = np.bincount(label, minlength=n)
+    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+    ps = pts[order]
+    lo = np.minimum.reduceat(ps, starts, axis=0)
+    hi = np.maximum.reduceat(ps, starts, axis=0)
+    g = cfg.merge_gap_m
+    small = (hi[:, 0] - lo[:, 0] <= cfg.merge_max_footprint_m) & \
+        (hi[:, 1] - lo[:, 1] <= cfg.merge_max_footprint_m)
+    cand = np.flatnonzero(small)
+    if cand.size < 2:
+        return n, vlabel
+    a, b = np.triu_indices(cand.size, k=1)
+    ia, ib = cand[a], cand[b]
+    overlap = ((lo[ia, 0] <= hi[ib, 0] + g) & (lo[ib, 0] <= hi[ia, 0] + g)
+               & (lo[ia, 1] <= hi[ib, 1] + g) & (lo[ib, 1] <= hi[ia, 1] + g))
+    vgap = np.maximum(lo[ia, 2] - hi[ib, 2], lo[ib, 2] - hi[ia, 2])
+    join = overlap & (vgap <= cfg.merge_vertical_gap_m)
+    if not np.any(join):
+        return n, vlabel
+    graph = coo_matrix((np.ones(int(join.sum()), dtype=np.int8), (ia[join], ib[join])),
+                       shape=(n, n))
+    n2, comp = connected_components(graph, directed=False)
+    return int(n2), comp.astype(np.int32)[vlabel]

@@ -122,6 +122,16 @@ class ClusteringConfig:
         default=1.6, metadata=meta('Range-image pass: link vertically adjacent points closer '
                                    'than this times the ring spacing at their range.',
                                    min=0.0, max=10.0))
+    merge_gap_m: float = field(
+        default=0.15, metadata=meta('Merge person-sized clusters stacked over one footprint '
+                                    '(boxes within this horizontally); negative: off.',
+                                    min=-1.0, max=2.0))
+    merge_vertical_gap_m: float = field(
+        default=1.0, metadata=meta('Largest vertical gap between merged stacked clusters.',
+                                   min=0.0, max=5.0))
+    merge_max_footprint_m: float = field(
+        default=1.2, metadata=meta('Only clusters no wider than this are merged.', min=0.1,
+                                   max=20.0))
     min_points: int = field(
         default=4, metadata=meta('Smallest candidate, points.', min=1, max=100000))
     max_points: int = field(
@@ -145,9 +155,9 @@ class ClassifyConfig:
     worker_max_footprint_m: float = field(
         default=1.5, metadata=meta('Largest horizontal box side of a worker.', min=0.2,
                                    max=5.0))
-    worker_min_footprint_m: float = field(
-        default=0.15, metadata=meta('Smallest largest-side of a worker (thinner is a post).',
-                                    min=0.0, max=2.0))
+    worker_min_width_m: float = field(
+        default=0.18, metadata=meta('Narrowest worker across the line of sight (thinner is '
+                                    'a post).', min=0.0, max=2.0))
     worker_max_volume_m3: float = field(
         default=2.5, metadata=meta('Largest occupied-voxel volume of a worker.', min=0.01,
                                    max=50.0))
@@ -156,7 +166,7 @@ class ClassifyConfig:
                                    'most this above it (occlusion allowance).', min=0.0,
                                    max=5.0))
     worker_min_density: float = field(
-        default=0.08, metadata=meta('Fewest points, as a fraction of those a standing person '
+        default=0.15, metadata=meta('Fewest points, as a fraction of those a standing person '
                                     'returns at that range.', min=0.0, max=1.0))
     vehicle_min_length_m: float = field(
         default=2.5, metadata=meta('Shortest longest-side of a vehicle.', min=0.5, max=30.0))

@@ -266,6 +266,8 @@ class GroundEstimator:
         h = plane.height(xyz_clean).astype(np.float32)
         x, y = xyz_clean[:, 0], xyz_clean[:, 1]
         cell = grid.cells(ri.range_xy_m, ri.azimuth_rad)
+        if not np.any(valid):
+            return self._empty(plane, fitted, n_in, valid, np.zeros(n_pts, dtype=bool), h, cell)
         vertical = self.vertical_points(ri, x, y, h) & valid
         cand = valid & ~vertical
         vi = np.flatnonzero(cand)
@@ -324,9 +326,26 @@ class GroundEstimator:
                             n_ground_cells=int(ground_cell.sum()))
 
     def _fill(self, cell_h: np.ndarray) -> np.ndarray:
-        """Fill cells without ground from the nearest ground cell inward, else outward, else 0."""
+        """
+        Ground under cells without ground: the mean of the ground cells beside them (same
+        ring, either side, then one ring in/out), else the nearest along the sector, else 0.
+        """
         grid = self.grid
         img = cell_h.reshape(grid.rings, grid.sectors)
+        have = ~np.isnan(img)
+        z = np.where(have, img, 0.0)
+        acc = np.zeros_like(z)
+        num = np.zeros_like(z)
+        for dr, ds in ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2)):
+            zz = np.roll(z, ds, axis=1)
+            hh = np.roll(have, ds, axis=1)
+            if dr:
+                zz = np.roll(zz, dr, axis=0)
+                hh = np.roll(hh, dr, axis=0)
+                hh[0 if dr > 0 else -1] = False
+            acc += np.where(hh, zz, 0.0)
+            num += hh
+        img = np.where(have, img, np.where(num > 0, acc / np.maximum(num, 1), np.nan))
         have = ~np.isnan(img)
         rows = np.arange(grid.rings)[:, None]
         idx_in = np.maximum.accumulate(np.where(have, rows, -1), axis=0)

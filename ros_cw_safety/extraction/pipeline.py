@@ -112,10 +112,10 @@ class Extractor:
         counts = np.bincount(cl.label, minlength=cl.n_clusters)
         keep = (counts >= ccfg.min_points) & (counts <= ccfg.max_points)
         lookup = GroundLookup(gr.cell_ground_m, self.ground.grid, gr.plane.normal, gr.plane.d)
-        cands, sel, bottom = candidates(xyz, gr.above_ground_m, gr.height_m, cl, keep, lookup,
+        cands, sel, extras = candidates(xyz, gr.above_ground_m, gr.height_m, cl, keep, lookup,
                                         ccfg.voxel_size_m)
-        classify(cands, bottom, cfg.classify, cfg.machine,
-                 cfg.range_image.azimuth_resolution_deg)
+        classify(cands, extras, cfg.classify, cfg.machine,
+                 cfg.range_image.azimuth_resolution_deg, max(gr.plane.d, 0.0))
         # Cluster label -> candidate id (-1: too small or too large).
         cand_of = np.full(cl.n_clusters, -1, dtype=np.int32)
         cand_of[sel] = cands['id'].astype(np.int32)

@@ -136,8 +136,9 @@ def revolution(scene: Scene, *, columns: int = 1800, noise_m: float = 0.015,
     tt = _terrain_hits(scene, d)
     tb, who = _box_hits(scene, d)
     t = np.minimum(tt, tb)
+    t = np.where(np.isfinite(t), t, 0.0)
     truth = np.where(tb < tt, who, 0)
-    keep = np.isfinite(t) & (t <= scene.max_range_m) & (rng.random(t.shape[0]) >= dropout)
+    keep = (t > 0) & (t <= scene.max_range_m) & (rng.random(t.shape[0]) >= dropout)
     t = t + rng.normal(0.0, noise_m, t.shape[0])
     p = d * t[:, None]
     pts = np.zeros(int(keep.sum()), dtype=POINT_DTYPE)

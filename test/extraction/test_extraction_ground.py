@@ -1,0 +1,106 @@
+"""Ground of analytic scenes with truth, and the edge cases of a revolution."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from extraction_scenes import Box, Scene, revolution, worker
+
+from ros_cw_safety import contract, points as P
+from ros_cw_safety.errors import ConfigError
+from ros_cw_safety.extraction import ExtractionConfig, Extractor
+from ros_cw_safety.extraction.config import GroundConfig, MachineConfig
+from ros_cw_safety.extraction.range_image import project, record_image
+
+BOXES = [worker(5, 2), worker(10, -3), worker(8, 8, crouch=True),
+         Box(20, -10, 2.5, 6, 3, 0.3, kind='truck'), Box(12, 0, 0.3, 0.3, 0.7, kind='cone')]
+
+
+def _ground_pr(scene: Scene, n: int = 3) -> tuple[float, float, Extractor]:
+    ex = Extractor()
+    tp = fp = fn = 0
+    for i in range(n):
+        pts, truth = revolution(scene, seed=i)
+        res = ex.process(pts, i * 100_000_000)
+        g = res.label == P.LABEL_GROUND
+        t = truth == 0
+        tp += np.count_nonzero(g & t)
+        fp += np.count_nonzero(g & ~t)
+        fn += np.count_nonzero(~g & t)
+    return tp / (tp + fp), tp / (tp + fn), ex
+
+
+def test_ground_precision_and_recall_exceed_098_on_flat_ground() -> None:
+    precision, recall, ex = _ground_pr(Scene(boxes=BOXES))
+    assert precision >= 0.98 and recall >= 0.98, (precision, recall)
+    assert ex.ground.plane.tilt_deg < 0.5
+    assert abs(ex.ground.plane.d - 2.0) < 0.03
+
+
+def test_ground_precision_and_recall_exceed_095_with_a_ramp_and_a_pit() -> None:
+    scene = Scene(boxes=BOXES, ramp=(15, 30, -40, 0, 12), pit=(6, 12, 8, 16, 1.5))
+    precision, recall, _ = _ground_pr(scene)
+    assert precision >= 0.95 and recall >= 0.95, (precision, recall)
+
+
+def test_the_range_image_holds_the_seven_dimensional_record() -> None:
+    pts, _ = revolution(Scene(), seed=0)
+    xyz = np.stack([pts['x'], pts['y'], pts['z']], axis=1)
+    ri = project(xyz, pts['intensity'], pts['ring'], azimuth_resolution_deg=0.2,
+                 min_range_m=0.5, max_range_m=100.0, scene=7)
+    img = record_image(ri, xyz, pts['intensity'])
+    assert img.shape == (16, 1800, 7)
+    have = ri.index >= 0
+    # Range noise moves a few points into a neighbouring column's pixel; nearly all have one.
+    assert np.count_nonzero(have) >= 0.97 * np.count_nonzero(ri.valid)
+    rows = np.nonzero(have)[0]
+    assert np.all(img[have, 5] == rows) and np.all(img[have, 6] == 7)
+    az = np.degrees(img[have, 4]) % 360.0
+    cols = np.nonzero(have)[1]
+    assert np.all(np.abs(az - cols * 0.2) < 0.2 + 1e-3)
+
+
+def test_an_empty_revolution_gives_no_candidates() -> None:
+    res = Extractor().process(P.empty_points(0), 0)
+    assert res.candidates.size == 0 and res.label.size == 0
+    assert res.candidates.dtype == contract.CANDIDATE_DTYPE
+    assert set(res.timings_ms) >= {'range_image', 'ground', 'clustering', 'classify', 'total'}
+
+
+def test_an_all_ground_revolution_is_labelled_ground_with_no_candidates() -> None:
+    pts, _ = revolution(Scene(), seed=1)
+    res = Extractor().process(pts, 0)
+    assert np.mean(res.label == P.LABEL_GROUND) > 0.995
+    assert res.candidates.size == 0
+
+
+def test_nan_and_inf_points_are_counted_labelled_noise_and_do_not_disturb_the_rest() -> None:
+    pts, truth = revolution(Scene(boxes=BOXES), seed=2)
+    bad = np.arange(0, pts.shape[0], 50)
+    pts['x'][bad[::2]] = np.nan
+    pts['z'][bad[1::2]] = np.inf
+    res = Extractor().process(pts, 0)
+    assert res.n_bad == bad.size
+    assert np.all(res.label[bad] == P.LABEL_NOISE)
+    assert np.all(res.cluster_id[bad] == -1)
+    workers = res.candidates[res.candidates['object_class'] == contract.CLASS_WORKER]
+    assert workers.size >= 2
+
+
+def test_a_single_huge_cluster_is_one_candidate_not_a_worker() -> None:
+    wall = Box(15, 0, 1.0, 30.0, 4.0, kind='wall')
+    pts, truth = revolution(Scene(boxes=[wall]), seed=3)
+    res = Extractor().process(pts, 0)
+    on_wall = res.cluster_id[truth == 1]
+    ids, counts = np.unique(on_wall[on_wall >= 0], return_counts=True)
+    assert counts.max() >= 0.8 * on_wall.size, (ids, counts, on_wall.size)
+    big = res.candidates[res.candidates['id'] == ids[np.argmax(counts)]]
+    assert big['object_class'][0] in (contract.CLASS_VEHICLE, contract.CLASS_OTHER)
+
+
+def test_invalid_extraction_settings_are_refused_by_name() -> None:
+    with pytest.raises(ConfigError, match='reach_max_m'):
+        MachineConfig(reach_min_m=5.0, reach_max_m=4.0)
+    with pytest.raises(ConfigError, match='radial_edges_m'):
+        GroundConfig(radial_edges_m=(0.0, 5.0, 3.0))
+    assert ExtractionConfig().ground.sensor_height_m == 2.0

@@ -1,0 +1,100 @@
+"""Workers, the bucket and static objects in analytic scenes with truth."""
+
+from __future__ import annotations
+
+import numpy as np
+from extraction_eval import Score, score_objects
+from extraction_scenes import Box, Scene, revolution, worker
+
+from ros_cw_safety import contract
+from ros_cw_safety.extraction import ExtractionConfig, Extractor
+from ros_cw_safety.extraction.config import MachineConfig
+
+CLUTTER = [Box(22, -12, 2.5, 6.5, 3.0, 0.3, kind='truck'), Box(7, -6, 0.38, 0.38, 0.7, kind='cone'),
+           Box(9, 4, 0.06, 0.06, 1.0, kind='post'), Box(-12, 10, 4.0, 1.5, 1.2, kind='spoil')]
+
+
+def _ring_of_workers(rng: np.random.Generator, n: int, r_max: float, crouch: bool) -> list[Box]:
+    # Spread in azimuth so that no worker hides another (occlusion is not what is tested).
+    az = np.linspace(0, 2 * np.pi, n, endpoint=False) + rng.uniform(0, 0.3)
+    r = rng.uniform(3.0, r_max, n)
+    return [worker(float(ri * np.cos(a)), float(ri * np.sin(a)), crouch=crouch,
+                   yaw=float(rng.uniform(0, np.pi))) for ri, a in zip(r, az)]
+
+
+def _score(crouch: bool, r_max: float, revs: int = 6) -> Score:
+    rng = np.random.default_rng(1 if crouch else 0)
+    score = Score()
+    for i in range(revs):
+        people = _ring_of_workers(rng, 7, r_max, crouch)
+        # Clutter kept away from the people's bearings.
+        scene = Scene(boxes=people + CLUTTER)
+        pts, labels = revolution(scene, seed=i)
+        res = Extractor().process(pts, i * 100_000_000)
+        # Visible workers only: close to a 2 m-high sensor a crouching person is under the
+        # lowest laser (-15 deg), as in the simulator's truth ('visible', n_points).
+        seen = np.bincount(labels, minlength=len(people) + 1)[1:len(people) + 1]
+        truth = [(b.x, b.y, crouch) for b, n in zip(people, seen) if n >= 10]
+        score_objects(score, res.candidates, truth)
+    return score
+
+
+def test_standing_workers_within_15_m_are_found_with_recall_and_precision_098() -> None:
+    s = _score(crouch=False, r_max=15.0)
+    assert s.workers['tp'] + s.workers['fn'] >= 40
+    assert s.worker_recall() >= 0.98, s.missed
+    assert s.worker_precision() >= 0.98, s.workers
+
+
+def test_crouching_workers_within_10_m_are_found_with_recall_095() -> None:
+    s = _score(crouch=True, r_max=10.0)
+    assert s.crouching['tp'] + s.crouching['fn'] >= 40
+    assert s.crouching_recall() >= 0.95, s.missed
+
+
+def test_the_bucket_is_the_closest_candidate_in_the_arm_sector_in_95_percent_of_revolutions(
+) -> None:
+    cfg = ExtractionConfig(machine=MachineConfig(on_machine=True, arm_azimuth_deg=0.0,
+                                                 arm_half_width_deg=30.0, reach_min_m=2.0,
+                                                 reach_max_m=9.0))
+    ex = Extractor(cfg)
+    score = Score()
+    beside = worker(2.5, 3.0)  # a worker beside the cab, closer than the bucket
+    for i in range(40):
+        t = i * 0.1
+        bx = 6.0 + 2.0 * np.sin(t)  # the arm reaches out and back
+        bz = 0.6 + 1.0 * (0.5 + 0.5 * np.cos(t))  # lifted and lowered
+        bucket = Box(bx, 0.2 * np.sin(2 * t), 1.0, 1.1, 0.8, z0=bz, kind='bucket')
+        pts, _ = revolution(Scene(boxes=[bucket, beside, *CLUTTER]), seed=i)
+        res = ex.process(pts, i * 100_000_000)
+        score_objects(score, res.candidates, [(beside.x, beside.y, False)], bucket_xy=(bx, 0.0))
+    assert score.bucket_rate() >= 0.95, score.bucket
+    assert score.worker_recall() == 1.0
+
+
+def test_a_parked_truck_becomes_static_but_a_worker_standing_still_remains_a_moving_worker(
+) -> None:
+    ex = Extractor()
+    still = worker(6.0, -4.0)
+    truck = Box(12, 6, 2.5, 6.5, 3.0, 0.2, kind='truck')
+    for i in range(80):  # 8 s at 10 Hz
+        pts, _ = revolution(Scene(boxes=[still, truck]), seed=i)
+        res = ex.process(pts, i * 100_000_000)
+    c = res.candidates
+    w = c[np.hypot(c['x'] - still.x, c['y'] - still.y) < 0.7]
+    t = c[np.hypot(c['x'] - truck.x, c['y'] - truck.y) < 3.0]
+    assert w.size == 1 and w['object_class'][0] == contract.CLASS_WORKER and w['moving'][0] == 1
+    assert t.size >= 1 and np.all(t['moving'] == 0)
+    assert res.static_map_used
+
+
+def test_without_a_pose_a_moving_scanner_skips_the_static_map_and_reports_it() -> None:
+    from ros_cw_safety.extraction.config import BackgroundConfig
+
+    ex = Extractor(ExtractionConfig(background=BackgroundConfig(mode='odometry')))
+    pts, _ = revolution(Scene(boxes=[Box(12, 6, 2.5, 6.5, 3.0, kind='truck')]), seed=0)
+    res = ex.process(pts, 0, sensor_pose=None)
+    assert not res.static_map_used
+    assert np.all(res.candidates['moving'] == 1)
+    res = ex.process(pts, 100_000_000, sensor_pose=np.eye(4))
+    assert res.static_map_used
