@@ -18,6 +18,11 @@ from typing import Any, Callable
 
 from ros_cw_safety.errors import CwSafetyError
 
+# A run is flagged when the simulator ended this far behind real time, or when this share of
+# the graph's messages carry stamps of no simulated revolution.
+LAG_WARNING_S = 0.5
+UNMATCHED_WARNING = 0.02
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Arguments of ``cw-safety eval``."""
@@ -179,6 +184,20 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
                                       if meta.get('sim_cpu_s') else None),
         'cpu_s_other_processes': meta.get('cpu_s_other', {}),
     }
+    stats = meta.get('sim_stats') or {}
+    report['run']['simulator'] = stats
+    behind_s = stats.get('wall_s', 0.0) - simulated_s if stats else 0.0
+    unmatched = sum(report['perf'].get('unmatched_stamps', {}).values())
+    matched = sum(report['perf'].get('revolutions_out', {}).values())
+    if not meta.get('fast', fast) and (behind_s > LAG_WARNING_S
+                                       or unmatched > UNMATCHED_WARNING * max(matched, 1)):
+        msg = (f'the simulator fell behind real time ({behind_s:.1f} s behind, '
+               f'{stats.get("rev_per_s", 0):.1f} revolutions/s of compute; {unmatched} messages '
+               'with stamps of no simulated revolution): the driver re-anchors its clock, so '
+               'those revolutions are scored as missed and latencies include the delay; rerun '
+               'on a less loaded machine')
+        report['run']['warnings'] = [*report['run']['warnings'], msg]
+        log(f'eval: warning: {msg}')
     title = f'{scenario}: '
     pics = {
         'birdseye': str(plots.plot_birdseye(truth, recording, out / 'birdseye.png',

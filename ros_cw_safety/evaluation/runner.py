@@ -375,6 +375,30 @@ class CpuMeter:
         return out
 
 
+_SIM_SUMMARY = re.compile(
+    r'(?P<revolutions>\d+) revolutions, (?P<packets>\d+) packets, (?P<adverts>\d+) '
+    r'advertisements in (?P<wall_s>[\d.]+) s wall \((?P<rev_per_s>[\d.]+) revolutions/s of '
+    r'compute\)(?:.*?; (?P<late_packets>\d+) late packets)?')
+
+
+def sim_stats(log: Path) -> dict[str, float]:
+    """The simulator's closing summary line (packets, late packets, compute rate)."""
+    try:
+        text = log.read_text(errors='replace')
+    except OSError:
+        return {}
+    found = None
+    for m in _SIM_SUMMARY.finditer(text):
+        found = m
+    if found is None:
+        return {}
+    out = {k: float(v) for k, v in found.groupdict().items() if v is not None}
+    out.setdefault('late_packets', 0.0)
+    if out.get('packets'):
+        out['late_fraction'] = out['late_packets'] / out['packets']
+    return out
+
+
 # --- the run -------------------------------------------------------------------------------
 def _tail(path: Path, n: int = 15) -> str:
     try:
@@ -518,6 +542,7 @@ def run_graph(opts: RunOptions) -> RunResult:
         'sim_wall_s': sim_wall,
         'sim_command': plan.sim_command,
     }
+    rec.meta['sim_stats'] = sim_stats(out / 'sim.log')
     rec_path = out / 'recording.jsonl'
     rec.save(rec_path)
     if not truth_path.exists():

@@ -791,6 +791,8 @@ def score_perf(truth: Truth, gt: _GroundTruth, rec: Recording) -> dict:
                 first[i] = m.recv_ns
         return [(r - send_end(i)) / 1e6 for i, r in first.items()]
 
+    unmatched = {t: sum(truth.index_of(m.stamp_ns) is None for m in rec.topic(t))
+                 for t in (T_CANDIDATES, T_TRACKS, T_IDENTIFIED) if rec.topic(t)}
     e2e = stage(T_ALERTS)
     stages = {t: stage(t) for t in (T_CANDIDATES, T_TRACKS, T_IDENTIFIED, T_ALERTS)}
     cpu = {k: v * 1000.0 / n for k, v in sorted(rec.cpu_s.items())} if n else {}
@@ -803,6 +805,8 @@ def score_perf(truth: Truth, gt: _GroundTruth, rec: Recording) -> dict:
         'cpu_ms_per_revolution': cpu,
         'stage_latency_p50_ms': {t: _pct(v, 50) for t, v in stages.items() if v},
         'revolutions_out': {t: len(v) for t, v in stages.items()},
+        # messages whose stamp is no simulated revolution's (clock re-anchored, or junk)
+        'unmatched_stamps': unmatched,
         'send_time_source': ('simulator' if n and 'last_packet_ns' in truth.revolutions[0]
                              else 'estimated: stamp + one revolution period'),
     }
@@ -827,8 +831,10 @@ def score(truth: Truth, rec: Recording, cfg: ScoreConfig | None = None) -> dict:
     ran = set(rec.nodes)
 
     def absent(section: str) -> dict:
+        needs = ['tracker', 'identity_fusion'] if section == 'identity' else [_NODE_OF[section]]
+        missing = [n for n in needs if n not in ran]
         return {k: None for k in _NULL_SECTION[section]} | {
-            'note': f'{_NODE_OF[section]} did not run'}
+            'note': f'{" and ".join(missing)} did not run'}
 
     report: dict[str, Any] = {}
     report['detection'] = (score_detection(truth, gt, rec, cfg)
