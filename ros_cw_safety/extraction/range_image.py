@@ -73,18 +73,17 @@ def project(
     index = np.full((LAYERS, width), -1, dtype=np.int32)
     vi = np.flatnonzero(valid)
     if vi.size:
-        # Farthest first so the nearer return of a dual pair is the one left in the pixel.
-        order = vi[np.argsort(-rng[vi], kind='stable')] if _has_duplicates(n, width) else vi
-        index[ring[order], col[order]] = order.astype(np.int32)
+        rows, cols = ring[vi], col[vi]
+        index[rows, cols] = vi.astype(np.int32)
+        if np.count_nonzero(index >= 0) < 0.9 * vi.size:
+            # Many shared pixels: a dual-return revolution. Farthest first, so the nearer
+            # return of each pair is the one left in the pixel.
+            order = np.argsort(-rng[vi], kind='stable')
+            index[rows[order], cols[order]] = vi[order].astype(np.int32)
     return RangeImage(valid=valid, finite=finite, row=np.where(valid, ring, 0).astype(np.int16), col=col,
                       azimuth_rad=az.astype(np.float32, copy=False),
                       range_xy_m=r_xy.astype(np.float32, copy=False), index=index,
                       n_bad=n_bad, scene=scene, width=width)
-
-
-def _has_duplicates(n: int, width: int) -> bool:
-    # More points than pixels can only be a multi-return revolution: sort then.
-    return n > LAYERS * width * 0.55
 
 
 def neighbour(ri: RangeImage, drow: int) -> np.ndarray:

@@ -1,0 +1,110 @@
+"""
+Benchmark: ms per revolution of the whole extraction, with Patchwork++ timed on the same data.
+
+Revolutions: the real outdoor pcap (strongest return) and indoor bag (dual return), and
+analytic full-FOV site scenes (single ~29k and dual ~57k points: ground + walls ring + workers,
+every laser returns). Reports the median and 90th percentile of each stage and of
+Patchwork++'s ``estimateGround`` on the same revolutions, in the same run, on one core.
+
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_extraction.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault('OMP_NUM_THREADS', '1')
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / 'test' / 'extraction'))
+
+from extraction_real import bag_revolutions, pcap_revolutions  # noqa: E402
+from extraction_scenes import Box, Scene, revolution, worker  # noqa: E402
+
+from ros_cw_safety.extraction import STAGES, ExtractionConfig, Extractor  # noqa: E402
+from ros_cw_safety.extraction.config import GroundConfig  # noqa: E402
+
+
+def _full_scene() -> Scene:
+    # Walls all round at 35-45 m so the upward lasers return too (a full single revolution).
+    walls = [Box(40, 0, 1, 90, 12, kind='wall'), Box(-40, 0, 1, 90, 12, kind='wall'),
+             Box(0, 40, 90, 1, 12, kind='wall'), Box(0, -40, 90, 1, 12, kind='wall')]
+    people = [worker(4 + i * 1.5, (-1) ** i * (2 + i), yaw=0.3 * i) for i in range(8)]
+    return Scene(sensor_height_m=2.0, boxes=people + walls
+                 + [Box(15, 10, 2.5, 6.5, 3.0, 0.4, kind='truck')],
+                 ramp=(18, 30, -20, 0, 10.0))
+
+
+def _patchwork(sensor_height_m: float):
+    import pypatchworkpp
+
+    par = pypatchworkpp.Parameters()
+    par.sensor_height = float(sensor_height_m)
+    par.verbose = False
+    return pypatchworkpp.patchworkpp(par)
+
+
+def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int) -> dict:
+    """Time the extraction and Patchwork++ on the same revolutions."""
+    ex = Extractor(cfg)
+    pw = _patchwork(cfg.ground.sensor_height_m)
+    for pts in revs[:2]:  # warm-up (first-call allocations, plane prior)
+        ex.process(pts, 0)
+    stages = {k: [] for k in STAGES}
+    pw_ms = []
+    for rep in range(repeats):
+        for i, pts in enumerate(revs):
+            res = ex.process(pts, (rep * len(revs) + i) * 100_000_000)
+            for k in STAGES:
+                stages[k].append(res.timings_ms[k])
+            cloud = np.stack([pts['x'], pts['y'], pts['z'], pts['intensity']],
+                             axis=1).astype(np.float64)
+            t0 = time.perf_counter()
+            pw.estimateGround(cloud)
+            pw_ms.append((time.perf_counter() - t0) * 1e3)
+    n = int(np.median([p.shape[0] for p in revs]))
+    row = {'name': name, 'points': n}
+    for k, v in stages.items():
+        row[k] = (float(np.median(v)), float(np.percentile(v, 90)))
+    row['patchwork'] = (float(np.median(pw_ms)), float(np.percentile(pw_ms, 90)))
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print one table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
+    ap.add_argument('--repeats', type=int, default=10)
+    ap.add_argument('--shared-data', type=Path, default=REPO.parent / 'shared' / 'data')
+    args = ap.parse_args(argv)
+    scene = _full_scene()
+    single = [revolution(scene, seed=i, dropout=0.0)[0] for i in range(3)]
+    dual = [revolution(scene, seed=i, dropout=0.0, dual=True)[0] for i in range(3)]
+    rows = [
+        bench('site single-return (analytic)', single, ExtractionConfig(), args.repeats),
+        bench('site dual-return (analytic)', dual, ExtractionConfig(), args.repeats),
+        bench('real pcap strongest (outdoor)',
+              [p for p, _ in pcap_revolutions(args.shared_data)],
+              ExtractionConfig(ground=GroundConfig(sensor_height_m=1.8)), args.repeats * 3),
+        bench('real bag dual (indoor)', [p for p, _ in bag_revolutions(args.shared_data)],
+              ExtractionConfig(ground=GroundConfig(sensor_height_m=0.72, prior_band_m=0.3)),
+              args.repeats),
+    ]
+    cols = ['range_image', 'ground', 'clustering', 'classify', 'background', 'total',
+            'patchwork']
+    print(f'{"revolutions":34s} {"points":>7s} ' + ' '.join(f'{c:>16s}' for c in cols))
+    for r in rows:
+        cells = ' '.join(f'{r[c][0]:7.2f} / {r[c][1]:6.2f}' for c in cols)
+        print(f'{r["name"]:34s} {r["points"]:7d} {cells}')
+    print('ms per revolution: median / p90; patchwork = pypatchworkpp estimateGround')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
