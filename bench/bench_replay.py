@@ -147,8 +147,8 @@ def main() -> int:
     parser.add_argument('--json', action='store_true')
     args = parser.parse_args()
 
-    from ros_harness import allocate_domain
     from ros_cw_safety.rosenv import ros_environment
+    from ros_harness import allocate_domain
 
     domain, lock = allocate_domain()
     env = ros_environment(domain, 'localhost')

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
+from ros_cw_safety.errors import BagCorruptError, BagNotFoundError
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
@@ -33,7 +34,6 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.rosbag2.storage_mcap import McapReader, decompress
-from ros_cw_safety.errors import BagCorruptError, BagNotFoundError
 
 VELODYNE_SCAN = 'velodyne_msgs/msg/VelodyneScan'
 VELODYNE_PACKET = 'velodyne_msgs/msg/VelodynePacket'
@@ -170,7 +170,7 @@ class Bag:
                 pass
         self._sources = []
 
-    def __enter__(self) -> 'Bag':
+    def __enter__(self) -> Bag:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -467,6 +467,7 @@ class SalvageSqliteReader:
         self._db: Any = None
 
     def open(self) -> None:
+        """Open the file and index its readable rows (topics, counts, time span)."""
         self._db = apsw.Connection(
             f'file:{self.path}?immutable=1',
             flags=apsw.SQLITE_OPEN_READONLY | apsw.SQLITE_OPEN_URI,
@@ -532,6 +533,7 @@ class SalvageSqliteReader:
 
     def messages(self, connections: Sequence[Connection], start: int | None = None,
                  stop: int | None = None) -> Iterator[tuple[Connection, int, bytes]]:
+        """Messages in insertion order; raises at the first damaged row."""
         cmap = {c.id: c for c in connections}
         for _, topic_id, stamp, data in self._rows(with_data=True):
             if topic_id in cmap and (start is None or stamp >= start) and (
@@ -539,6 +541,7 @@ class SalvageSqliteReader:
                 yield cmap[topic_id], stamp, data
 
     def close(self) -> None:
+        """Close the database."""
         if self._db is not None:
             self._db.close()
             self._db = None

@@ -16,10 +16,10 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Sequence
 
-from rosbags.interfaces import Qos, QosDurability, QosReliability
 from ros_cw_safety import contract
 from ros_cw_safety.bag.replay import QosSpec, absolute
 from ros_cw_safety.bag.writer import BagWriter
+from rosbags.interfaces import Qos, QosDurability, QosReliability
 
 # The graph's inputs and decisions: sensor inputs (points or packets, beacon sightings),
 # odometry, tracks, identities, alerts, zones, activities, and the simulator's truth when a

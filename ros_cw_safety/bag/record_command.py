@@ -18,7 +18,6 @@ import time
 from datetime import datetime
 from typing import Any
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from ros_cw_safety.bag.record import (
     DEFAULT_TOPICS,
     RecordingSession,
@@ -28,6 +27,14 @@ from ros_cw_safety.bag.record import (
 )
 from ros_cw_safety.bag.replay_command import qos_profile, rclpy_type
 from ros_cw_safety.bag.writer import BagWriter, SplitPolicy
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 
 EXIT_LOST = 1  # recorded, but messages were lost (see the summary)
 
@@ -59,7 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def offered_qos(infos: list[Any]) -> list[Qos]:
-    """rosbags Qos of the publishers' endpoint infos (rclpy and rmw share enum values)."""
+    """Rosbags Qos of the publishers' endpoint infos (rclpy and rmw share enum values)."""
     out = []
     for info in infos:
         q = info.qos_profile
@@ -88,7 +95,6 @@ class Recorder:
 
     def __init__(self, node: Any, session: RecordingSession, args: argparse.Namespace) -> None:
         from rclpy.event_handler import SubscriptionEventCallbacks
-
         from ros_cw_safety.ros.diagnostics import OK, WARN, HealthReporter
 
         self._events = SubscriptionEventCallbacks

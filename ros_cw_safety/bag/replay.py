@@ -20,10 +20,10 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping, Protocol, Sequence
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosReliability
 from ros_cw_safety import contract
 from ros_cw_safety.bag.reader import VELODYNE_SCAN, Bag
 from ros_cw_safety.errors import ConfigError
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosReliability
 
 ROUTE_RAW = 'raw'  # CDR bytes published as recorded
 ROUTE_SCAN = 'scan'  # velodyne_msgs/VelodyneScan decoded to PointCloud2 revolutions
@@ -178,7 +178,7 @@ def plan_routes(
     return routes, skipped
 
 
-# --- time -----------------------------------------------------------------------------------------
+# --- time ---------------------------------------------------------------------------------------
 class PlaybackClock:
     """
     Maps bag time to wall time for a rate factor, with pause and re-anchoring.
@@ -238,7 +238,7 @@ class PlaybackClock:
         self._paused_at_ns = max(self._paused_at_ns, int(bag_ns))
 
 
-# --- the player -----------------------------------------------------------------------------------
+# --- the player ---------------------------------------------------------------------------------
 class ReplaySink(Protocol):
     """Receives what the player plays (rclpy publishers in the command)."""
 
@@ -502,6 +502,7 @@ class ReplayReport:
     skipped: dict[str, str] = field(default_factory=dict)
 
     def lines(self) -> list[str]:
+        """Summary lines."""
         p = self.progress
         out = [f'replayed {p.played} messages ({p.published} published) of '
                f'{p.duration_ns * 1e-9:.3f} s bag time in {p.wall_s:.3f} s '

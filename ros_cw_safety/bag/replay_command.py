@@ -107,7 +107,7 @@ def rclpy_type(msgtype: str) -> Any | None:
 
 
 def qos_profile(spec: QosSpec) -> Any:
-    """rclpy QoSProfile of a QosSpec."""
+    """Rclpy QoSProfile of a QosSpec."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     return QoSProfile(
@@ -124,16 +124,22 @@ class RclpySink:
     def __init__(self, node: Any, routes: dict[str, Route], cfg: ReplayConfig,
                  typestore: Any) -> None:
         from builtin_interfaces.msg import Time
+        from ros_cw_safety.ros.qos import RELIABLE_QOS
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Header
-
-        from ros_cw_safety.ros.qos import RELIABLE_QOS
 
         self._Clock, self._Time, self._Header = Clock, Time, Header
         self._cfg = cfg
         self._typestore = typestore
+        from rclpy.duration import Duration
+
         self.publishers: dict[str, Any] = {}
         self._decoders: dict[str, Any] = {}
+        self._reliable = [n for n, r in routes.items() if r.qos.reliable]
+        self._ack_timeout = Duration(seconds=1.0)
+        # As fast as possible, a reliable keep-last writer would overwrite samples a slow
+        # reader has not acknowledged yet; waiting for the acks makes --fast lossless.
+        self._ack_each = cfg.fast
         for name, route in routes.items():
             self.publishers[name] = node.create_publisher(
                 rclpy_type(route.msgtype), route.out_topic, qos_profile(route.qos))
@@ -155,6 +161,8 @@ class RclpySink:
 
         pub = self.publishers[topic]
         for rev in revs:
+            if self._ack_each:
+                pub.wait_for_all_acked(self._ack_timeout)
             stamp = int(rev.stamp_ns)
             header = self._Header(frame_id=self._cfg.frame_id,
                                   stamp=self._Time(sec=stamp // 1_000_000_000,
@@ -163,24 +171,41 @@ class RclpySink:
         return len(revs)
 
     def publish(self, route: Route, bag_ns: int, data: bytes) -> int:
+        """Publish CDR as is, or a VelodyneScan's finished revolutions as PointCloud2."""
         if route.kind == ROUTE_SCAN:
             return self._publish_revolutions(route.bag_topic,
                                              self._decoder(route.bag_topic).push(data))
-        self.publishers[route.bag_topic].publish(data)
+        pub = self.publishers[route.bag_topic]
+        if self._ack_each and route.qos.reliable:
+            pub.wait_for_all_acked(self._ack_timeout)
+        pub.publish(data)
         return 1
 
     def publish_clock(self, bag_ns: int) -> None:
+        """Publish bag time on /clock."""
         if self._clock_pub is not None:
             self._clock_pub.publish(self._Clock(clock=self._Time(
                 sec=bag_ns // 1_000_000_000, nanosec=bag_ns % 1_000_000_000)))
 
     def finish(self) -> int:
+        """End of a pass: publish the decoders' last full revolutions."""
         n = sum(self._publish_revolutions(t, d.flush()) for t, d in self._decoders.items())
         for t, d in self._decoders.items():
             bad, tail = self._decoder_totals.get(t, (0, 0))
             self._decoder_totals[t] = (bad + d.bad_messages, tail + d.dropped_tail_points)
         self._decoders.clear()  # a loop pass starts a fresh assembly
         return n
+
+    def drain(self, timeout_s: float = 3.0) -> bool:
+        """Wait until reliable subscribers acknowledged everything (before the process ends)."""
+        from rclpy.duration import Duration
+
+        deadline = time.monotonic() + timeout_s
+        ok = True
+        for name in self._reliable:
+            left = max(0.0, deadline - time.monotonic())
+            ok = self.publishers[name].wait_for_all_acked(Duration(seconds=left)) and ok
+        return ok
 
     def decoder_notes(self) -> list[str]:
         """What the VelodyneScan decoders skipped (bad messages, end-of-bag slivers)."""
@@ -318,6 +343,9 @@ def _play(bag: Bag, cfg: ReplayConfig, args: argparse.Namespace) -> int:
             except Exception:  # noqa: BLE001 - no termios (not a real terminal): no keys
                 keyboard = None
         progress = player.run()
+        if not sink.drain() and not args.quiet:
+            print('cw-safety replay: warning: not every reliable subscriber acknowledged the '
+                  'last messages', file=sys.stderr)
         report = ReplayReport(progress, skipped)
         if not args.quiet:
             for line in report.lines():

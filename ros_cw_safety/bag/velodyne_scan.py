@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
 from ros_cw_safety.bag.reader import VELODYNE_SCAN, make_typestore
 from ros_cw_safety.points import POINT_DTYPE
 

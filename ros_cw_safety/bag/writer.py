@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
 
+from ros_cw_safety.errors import BagError
 from rosbags.interfaces import (
     Connection,
     ConnectionExtRosbag2,
@@ -29,7 +30,6 @@ from rosbags.interfaces import (
 from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.metadata import dump_qos_v9
 from rosbags.rosbag2.storage_mcap import McapWriter
-from ros_cw_safety.errors import BagError
 
 METADATA_VERSION = 9
 
@@ -210,7 +210,7 @@ class BagWriter:
             self._close_file()
             self._write_metadata()
 
-    def __enter__(self) -> 'BagWriter':
+    def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -43,7 +43,7 @@ def test_mcap_and_sqlite3_bags_give_the_same_messages(tmp_path):
     # CDR alignment padding is not initialised by the serializer: compare decoded messages.
     store = make_typestore()
     assert [m[:2] for m in got_a] == [m[:2] for m in got_b]
-    for (_, _, da), (_, _, db) in zip(got_a, got_b):
+    for (_, _, da), (_, _, db) in zip(got_a, got_b, strict=False):
         ca = store.deserialize_cdr(da, 'sensor_msgs/msg/PointCloud2')
         cb = store.deserialize_cdr(db, 'sensor_msgs/msg/PointCloud2')
         assert ca.header.stamp == cb.header.stamp

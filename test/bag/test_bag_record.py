@@ -9,13 +9,13 @@ from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from rosbags.rosbag2 import Reader
 from ros_cw_safety.bag.reader import make_typestore, open_bag
 from ros_cw_safety.bag.record import RecordingSession
 from ros_cw_safety.bag.writer import BagWriter, SplitPolicy
 from ros_cw_safety.errors import BagError
 from ros_cw_safety.ros.diagnostics import make_status
 from ros_harness import NodeProcess, wait_until
+from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import PointCloud2
 
 STRING = 'std_msgs/msg/String'

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from ros_cw_safety.bag.reader import make_typestore, open_bag
 from ros_cw_safety.bag.replay import (
     CMD_FASTER,
@@ -25,6 +24,14 @@ from ros_cw_safety.bag.replay import (
 )
 from ros_cw_safety.bag.writer import BagWriter
 from ros_cw_safety.errors import ConfigError
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 
 T0 = 5_000_000_000
 STEP_NS = 100_000_000
@@ -192,12 +199,12 @@ def test_pause_freezes_time_and_step_publishes_one_message(string_bag):
     sink, _, _ = _play(string_bag, ReplayConfig(), hooks)
     walls = [p[0] for p in sink.published]
     stamps = [p[2] for p in sink.published]
-    before = [s for w, s in zip(walls, stamps) if w < 1000.26]
-    during = [s for w, s in zip(walls, stamps) if 1000.26 <= w < 1002.0]
+    before = [s for w, s in zip(walls, stamps, strict=False) if w < 1000.26]
+    during = [s for w, s in zip(walls, stamps, strict=False) if 1000.26 <= w < 1002.0]
     assert len(during) == 1 and during[0] == sorted(stamps)[len(before)]  # the stepped one
     assert len(sink.published) == 13
     # After resuming, the rest keeps its recorded spacing.
-    after = [(w, s) for w, s in zip(walls, stamps) if w >= 1002.0]
+    after = [(w, s) for w, s in zip(walls, stamps, strict=False) if w >= 1002.0]
     assert after[-1][0] - after[0][0] == pytest.approx((after[-1][1] - after[0][1]) * 1e-9,
                                                        abs=2e-3)
 

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import numpy as np
 from bag_testdata import write_points_bag
+from rclpy.serialization import deserialize_message
 from ros_cw_safety.bag.reader import open_bag
 from ros_cw_safety.points import POINT_DTYPE
 from ros_cw_safety.ros.pointcloud2 import from_msg
-from rclpy.serialization import deserialize_message
 from ros_harness import REPO, NodeProcess, wait_until
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
@@ -65,7 +65,7 @@ def test_mcap_and_sqlite3_points_bags_replay_the_recorded_messages(
         assert len(got) == len(recorded)
         # Same messages in the same order (CDR padding bytes and the DDS payload's trailing
         # alignment are not part of the message).
-        for g, r in zip(got, recorded):
+        for g, r in zip(got, recorded, strict=False):
             mg, mr = deserialize_message(g, PointCloud2), deserialize_message(r, PointCloud2)
             assert mg.header == mr.header and mg.fields == mr.fields
             assert bytes(mg.data) == bytes(mr.data)
@@ -76,6 +76,8 @@ def test_clock_drives_a_sim_time_node(ros_env, probe, processes, tmp_path):
     node = NodeProcess([sys.executable, str(HERE / 'bag_clock_echo_node.py'), '--ros-args',
                         '-p', 'use_sim_time:=true'], ros_env, tmp_path / 'echo.log', 'echo')
     processes.append(node)
+    # The echo node's publisher must be matched with the probe before the short bag plays.
+    wait_until(lambda: probe.node.count_publishers('/clock_echo') >= 1, 15.0, 'echo node')
     bag = tmp_path / 'pts'
     sent = write_points_bag(bag, 15, 'mcap')
     proc = _replay(bag, ros_env, tmp_path, '-q')
