@@ -10,9 +10,9 @@ but without the scenario's workers, and the extraction core processes them; the 
 detected when a worker candidate lies within ``match_radius_m`` of the body in at least
 ``required_rate`` of the revolutions (ISO 16001: 9 of 10).
 
-To keep this affordable on a shared CPU, bodies that cannot see or merge with each other are
-placed together: one ring at a time, every ``group``-th radial line at once (60° apart by
-default, at least 1 m apart on the 1 m ring), each configuration with a fresh extractor.
+To keep this affordable on a shared CPU, bodies that can neither shadow nor merge with each
+other are placed together (one ring at a time, grouped by their bearing and distance as seen
+from the sensor), each group with a fresh extractor.
 Grid points inside the machine or a static object are not testable and marked as such.
 """
 
@@ -61,9 +61,44 @@ def _blocked(truth_objects: Sequence[dict], x: float, y: float, margin: float = 
     return False
 
 
+def _groups(points: Mapping[int, tuple[float, float]], sensor_xy: tuple[float, float],
+            min_gap_m: float = 1.5, body_half_width_m: float = 0.4,
+            margin_rad: float = math.radians(3.0)) -> list[dict[int, tuple[float, float]]]:
+    """
+    Split test positions into groups that can be rendered together.
+
+    Two bodies share a revolution only when they are ``min_gap_m`` apart (never one cluster)
+    and their bearings from the sensor differ by more than both their angular widths plus a
+    margin (neither shadows the other). Greedy first fit.
+    """
+    def polar(p: tuple[float, float]) -> tuple[float, float]:
+        dx, dy = p[0] - sensor_xy[0], p[1] - sensor_xy[1]
+        return math.atan2(dy, dx), max(math.hypot(dx, dy), 0.1)
+
+    groups: list[dict[int, tuple[float, float]]] = []
+    for k, p in points.items():
+        az, rng = polar(p)
+        for g in groups:
+            ok = True
+            for q in g.values():
+                az2, rng2 = polar(q)
+                need = (math.atan(body_half_width_m / rng) + math.atan(body_half_width_m / rng2)
+                        + margin_rad)
+                if (math.hypot(p[0] - q[0], p[1] - q[1]) < min_gap_m
+                        or abs(math.remainder(az - az2, 2 * math.pi)) < need):
+                    ok = False
+                    break
+            if ok:
+                g[k] = p
+                break
+        else:
+            groups.append({k: p})
+    return groups
+
+
 def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 21)),
                    step_deg: float = 15.0, revolutions: int = 10, required_rate: float = 0.9,
-                   match_radius_m: float = 0.5, group: int = 4, t_s: float = 0.0,
+                   match_radius_m: float = 0.5, t_s: float = 0.0,
                    extraction_parameters: Mapping[str, Any] | None = None,
                    bodies: Mapping[str, tuple[str, float]] = BODIES) -> dict[str, Any]:
     """
@@ -94,6 +129,7 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     else:
         centre = (probe['sensor_pose']['x'], probe['sensor_pose']['y'])
         forward = probe['sensor_pose']['yaw']
+    sensor_xy = (probe['sensor_pose']['x'], probe['sensor_pose']['y'])
     bearings = np.radians(np.arange(0.0, 360.0, step_deg))
     rings = np.asarray(rings_m, dtype=float)
     out: dict[str, Any] = {'scenario': scenario, 'centre': list(centre),
@@ -102,19 +138,16 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     for name, (posture, height) in bodies.items():
         rate = np.full((len(rings), len(bearings)), np.nan)
         for ri, r in enumerate(rings):
-            for g in range(group):
-                cols = list(range(g, len(bearings), group))
-                placed = {}
+            free = {}
+            for k in range(len(bearings)):
+                a = forward + bearings[k]
+                x, y = centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)
+                if not _blocked(probe['objects'], x, y):
+                    free[k] = (x, y)
+            for placed in _groups(free, sensor_xy):
                 sim.clear_test_bodies()
-                for k in cols:
-                    a = forward + bearings[k]
-                    x, y = centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)
-                    if _blocked(probe['objects'], x, y):
-                        continue
-                    placed[k] = (x, y)
+                for k, (x, y) in placed.items():
                     sim.add_test_body(x, y, posture, height, object_id=f'test_{k}')
-                if not placed:
-                    continue
                 hits = dict.fromkeys(placed, 0)
                 ext = Extractor(cfg)
                 for n in range(n0, n0 + revolutions):

@@ -1,0 +1,45 @@
+"""The detection-zone map: test bodies rendered by the simulator, found by the extraction core."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from ros_cw_safety.evaluation import detection_zone as dz
+from ros_cw_safety.evaluation.plots import plot_detection_zone
+
+
+def test_groups_never_put_shadowing_or_touching_bodies_together() -> None:
+    sensor = (0.0, 0.0)
+    pts = {k: (8.0 + 2.0 * math.cos(math.radians(15 * k)),
+               3.0 + 2.0 * math.sin(math.radians(15 * k))) for k in range(24)}
+    groups = dz._groups(pts, sensor)
+    assert sorted(k for g in groups for k in g) == list(range(24))
+    for g in groups:
+        for a in g.values():
+            for b in g.values():
+                if a is b:
+                    continue
+                assert math.hypot(a[0] - b[0], a[1] - b[1]) >= 1.5
+                da = math.atan2(a[1], a[0]) - math.atan2(b[1], b[0])
+                assert abs(math.remainder(da, 2 * math.pi)) > math.radians(3.0)
+
+
+def test_a_standing_body_in_the_open_is_found_and_the_map_is_drawn(tmp_path) -> None:
+    result = dz.detection_zone('fixed_site', rings_m=(4.0,), step_deg=90.0, revolutions=3,
+                               bodies={'standing': ('standing', 1.75)})
+    body = result['bodies']['standing']
+    rate = np.array(body['rate'], dtype=float)
+    assert rate.shape == (1, 4)
+    # Bearing 0 = the machine's forward direction; the grid point 4 m ahead is open ground.
+    assert np.nanmax(rate) == 1.0
+    assert body['bearings_rad'] == [0.0, math.pi / 2, math.pi, 3 * math.pi / 2]
+    path = plot_detection_zone(result, tmp_path / 'zone.png')
+    assert path.stat().st_size > 10_000
+
+
+def test_grid_points_inside_the_machine_are_not_testable() -> None:
+    objs = [{'class': 'machine', 'x_m': 0.0, 'y_m': 0.0, 'yaw_rad': 0.0, 'size_x_m': 4.0,
+             'size_y_m': 2.6}]
+    assert dz._blocked(objs, 1.0, 0.5)
+    assert not dz._blocked(objs, 4.0, 0.0)
