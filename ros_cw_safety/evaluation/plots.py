@@ -11,7 +11,6 @@ Pictures of an eval run (matplotlib, Agg backend: no display needed).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -163,15 +162,18 @@ def plot_detection_zone(result: dict[str, Any], path: str | Path, title: str = '
                    label='sometimes')
         ax.scatter(th[rate == 0], rr[rate == 0], s=14, color='tab:red', marker='x',
                    label='never')
+        # Machine forward up, bearings counter-clockwise (left of the machine on the left).
         ax.set_theta_zero_location('N')
-        ax.set_theta_direction(-1)
         ax.set_rlim(0, float(rings.max()) + 0.5)
         ax.set_thetagrids(np.arange(0, 360, 15), fontsize=7)
         full = r.get('full_detection_radius_m')
         sub = f'\nall grid points detected up to {full:g} m' if full is not None else ''
         ax.set_title(f'{body} test body ({r.get("height_m", 0):.1f} m){sub}', fontsize=10)
-        ax.legend(loc='lower left', fontsize=7, bbox_to_anchor=(-0.12, -0.12))
-    fig.suptitle(title or 'detection zone (machine forward = up; 1 m rings × 15°)')
+        ax.legend(loc='upper left', fontsize=7, bbox_to_anchor=(-0.15, 1.12))
+    fig.suptitle(title or 'detection zone', y=0.99)
+    fig.text(0.5, 0.01, 'machine forward = up, bearings counter-clockwise; 1 m rings × 15°; '
+             f'detected = found in ≥ {need:.0%} of {result.get("revolutions", 10)} revolutions',
+             ha='center', fontsize=8)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
@@ -179,5 +181,3 @@ def plot_detection_zone(result: dict[str, Any], path: str | Path, title: str = '
     return path
 
 
-def _deg(rad: float) -> float:
-    return math.degrees(rad)
