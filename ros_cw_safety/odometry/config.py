@@ -1,0 +1,66 @@
+"""Configuration of the LiDAR odometry (KISS-ICP; field names follow KISS-ICP's schema)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ros_cw_safety.config import meta, validate
+from ros_cw_safety.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class OdometryConfig:
+    """KISS-ICP settings plus the health checks and the moving-object exclusion."""
+
+    max_range_m: float = field(default=100.0, metadata=meta(
+        'Points farther than this are not registered (KISS-ICP data.max_range), m.', min=1.0))
+    min_range_m: float = field(default=2.0, metadata=meta(
+        'Points nearer than this (the machine itself) are not registered, m.', min=0.0))
+    deskew: bool = field(default=True, metadata=meta(
+        'Motion-compensate each revolution with the per-point time field.'))
+    voxel_size_m: float = field(default=1.0, metadata=meta(
+        'Local map voxel size (KISS-ICP mapping.voxel_size; max_range / 100 is its default), m.',
+        min=0.05))
+    max_points_per_voxel: int = field(default=20, metadata=meta(
+        'Points kept per map voxel.', min=1, max=1000))
+    initial_threshold_m: float = field(default=2.0, metadata=meta(
+        'Initial correspondence threshold of the adaptive threshold, m.', min=0.01))
+    min_motion_m: float = field(default=0.1, metadata=meta(
+        'Motion below which the adaptive threshold is not updated, m.', min=0.0))
+    max_num_iterations: int = field(default=500, metadata=meta(
+        'ICP iteration limit.', min=1))
+    convergence_criterion: float = field(default=1e-4, metadata=meta(
+        'ICP convergence on the update norm.', min=1e-9))
+    max_num_threads: int = field(default=0, metadata=meta(
+        'Registration threads; 0 = all cores.', min=0, max=256))
+    min_points_used: int = field(default=100, metadata=meta(
+        'Fewest downsampled points a revolution must give to be registered.', min=3))
+    max_correction_m: float = field(default=1.5, metadata=meta(
+        'A registration that moves the pose more than this from the constant-velocity '
+        'prediction has failed (reset), m.', min=0.01))
+    max_correction_deg: float = field(default=15.0, metadata=meta(
+        'Rotation limit of the same check, deg.', min=0.01, max=180.0))
+    degeneracy_check: bool = field(default=True, metadata=meta(
+        'Estimate point-to-plane observability of each revolution (costs ~1-2 ms).'))
+    degenerate_eigen_ratio: float = field(default=0.01, metadata=meta(
+        'A revolution whose weakest normalised translation or rotation constraint is below '
+        'this is flagged degenerate.', min=0.0, max=0.34))
+    position_std_m: float = field(default=0.03, metadata=meta(
+        'Position standard deviation reported in the covariance of a good registration, m.',
+        min=1e-4))
+    rotation_std_deg: float = field(default=0.2, metadata=meta(
+        'Rotation standard deviation of a good registration, deg.', min=1e-4))
+    degraded_std_factor: float = field(default=30.0, metadata=meta(
+        'Covariance std multiplier of a degenerate or reset revolution.', min=1.0))
+    exclude_movers: bool = field(default=False, metadata=meta(
+        'Remove tracked movers (workers, bucket, vehicles) from the registration input; off: '
+        'KISS-ICP\'s adaptive threshold and robust kernel alone reject them (measured better, '
+        'see bench/bench_odometry.py).'))
+    mover_margin_m: float = field(default=0.3, metadata=meta(
+        'Radius added around a tracked mover\'s footprint when excluding it, m.', min=0.0))
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.min_range_m >= self.max_range_m:
+            raise ConfigError(
+                f'min_range_m: must be < max_range_m ({self.max_range_m}), got {self.min_range_m}')

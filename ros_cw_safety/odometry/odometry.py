@@ -1,0 +1,307 @@
+"""
+LiDAR odometry of the scanner on the swinging machine: KISS-ICP with health checks (pure).
+
+KISS-ICP's own ``KissICP.register_frame`` commits every result to its map. This wrapper runs the
+same steps (deskew, voxelize, adaptive threshold, ICP against the local map) from the package's
+components, but checks the result before committing it::
+
+    deskew the revolution with the per-point time field (to its last point)
+    optionally drop points on tracked movers (predicted into this revolution)
+    too few points left            -> hold the pose, flag, do not touch the map
+    ICP from the constant-velocity prediction
+    non-finite or implausible jump -> failed: reset the map at the prediction (odom continues)
+    point-to-plane observability   -> degenerate flag (inflated covariance)
+    commit: threshold, map, velocity
+
+Poses are 4x4 float64, odom <- velodyne. ``odom`` is the sensor pose at the first revolution.
+KISS-ICP deskews to the revolution's last point; the pose reported for a revolution is moved
+back to its first point (the revolution's stamp) along the constant-velocity motion.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from kiss_icp.mapping import VoxelHashMap
+from kiss_icp.preprocess import Preprocessor
+from kiss_icp.registration import Registration
+from kiss_icp.threshold import AdaptiveThreshold
+from kiss_icp.voxelization import voxel_down_sample
+from ros_cw_safety.odometry.config import OdometryConfig
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+STATUS_OK = 'ok'
+STATUS_DEGENERATE = 'degenerate'
+STATUS_INSUFFICIENT = 'insufficient_points'
+STATUS_RESET = 'registration_failed_reset'
+STATUS_RESTARTED = 'restarted'  # time went backwards (a replay restarted): odom from identity
+
+# Shortest scan span that can be deskewed: KISS-ICP normalises the times by their span, and a
+# zero span aborts inside Sophus.
+_MIN_DESKEW_SPAN_S = 1e-4
+_NORMAL_NEIGHBOURS = 8
+
+
+@dataclass(frozen=True)
+class OdometryResult:
+    """The pose of one revolution and the health of its registration."""
+
+    stamp_ns: int
+    pose: np.ndarray  # (4, 4) odom <- velodyne at the revolution stamp (first point)
+    pose_end: np.ndarray  # (4, 4) at the revolution's last point (KISS-ICP's pose)
+    linear_velocity: np.ndarray  # (3,) m/s, velodyne frame
+    angular_velocity: np.ndarray  # (3,) rad/s, velodyne frame
+    covariance: np.ndarray  # (6, 6) x y z roll pitch yaw, m^2 / rad^2
+    status: str
+    registration_ms: float
+    n_points_in: int
+    n_points_used: int  # downsampled points ICP registered
+    n_points_excluded: int  # on tracked movers
+    n_points_invalid: int  # non-finite coordinates or time
+    degenerate: bool
+    weakest_constraint: float  # normalised smallest eigenvalue, 0..1/3
+    threshold_m: float  # adaptive correspondence threshold (sigma)
+    correction_m: float  # ICP correction of the prediction
+    correction_deg: float
+    resets: int
+
+    @property
+    def ok(self) -> bool:
+        """True for a registration that was committed without a flag."""
+        return self.status == STATUS_OK
+
+
+@dataclass
+class _Counters:
+    revolutions: int = 0
+    resets: int = 0
+    restarts: int = 0
+    insufficient: int = 0
+    degenerate: int = 0
+    invalid_points: int = 0
+    extra: dict[str, int] = field(default_factory=dict)
+
+
+def _rotation_angle_deg(rot: np.ndarray) -> float:
+    c = (np.trace(rot) - 1.0) / 2.0
+    return math.degrees(math.acos(min(1.0, max(-1.0, c))))
+
+
+def _orthonormal(pose: np.ndarray) -> np.ndarray:
+    # Sophus aborts the process on a non-orthonormal rotation: re-project before handing over.
+    out = np.array(pose, dtype=float)
+    u, _, vt = np.linalg.svd(out[:3, :3])
+    out[:3, :3] = u @ vt
+    out[3] = [0.0, 0.0, 0.0, 1.0]
+    return out
+
+
+def fractional_motion(delta: np.ndarray, fraction: float) -> np.ndarray:
+    """``delta`` (4x4) scaled along its screw to ``fraction`` (rotation vector and translation)."""
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_rotvec(Rotation.from_matrix(delta[:3, :3]).as_rotvec()
+                                       * fraction).as_matrix()
+    out[:3, 3] = delta[:3, 3] * fraction
+    return out
+
+
+def constraint_eigenvalues(points: np.ndarray) -> tuple[float, float]:
+    """
+    Normalised smallest eigenvalues of the point-to-plane information in translation and rotation.
+
+    ``points`` (N, 3), sensor frame. Normals by PCA over the nearest neighbours; translation:
+    eig(mean n n^T) (sums to 1: 1/3 each in a room, 0 along a corridor or over bare ground);
+    rotation: eig(mean (p x n)(p x n)^T) / mean |p|^2 (0 about the axis nothing constrains).
+    """
+    n = len(points)
+    if n < _NORMAL_NEIGHBOURS + 1:
+        return 0.0, 0.0
+    _, idx = cKDTree(points).query(points, k=_NORMAL_NEIGHBOURS)
+    nb = points[idx] - points[idx].mean(axis=1, keepdims=True)
+    cov = np.einsum('nki,nkj->nij', nb, nb)
+    _, vecs = np.linalg.eigh(cov)
+    normals = vecs[:, :, 0]
+    ht = np.einsum('ni,nj->ij', normals, normals) / n
+    pn = np.cross(points, normals)
+    hr = np.einsum('ni,nj->ij', pn, pn) / n / max(float(np.mean(np.sum(points**2, axis=1))), 1e-9)
+    return float(np.linalg.eigvalsh(ht)[0]), float(np.linalg.eigvalsh(hr)[0])
+
+
+class LidarOdometry:
+    """KISS-ICP odometry, one ``register`` per revolution."""
+
+    def __init__(self, config: OdometryConfig | None = None) -> None:
+        self.config = config or OdometryConfig()
+        c = self.config
+        self._preprocessor = Preprocessor(c.max_range_m, c.min_range_m, c.deskew,
+                                          c.max_num_threads)
+        self._registration = Registration(c.max_num_iterations, c.convergence_criterion,
+                                          c.max_num_threads)
+        self.counters = _Counters()
+        self._restart()
+
+    def _new_threshold(self) -> AdaptiveThreshold:
+        c = self.config
+
+        class _Cfg:  # the two KISS-ICP config sections AdaptiveThreshold reads
+            class adaptive_threshold:  # noqa: N801
+                initial_threshold = c.initial_threshold_m
+                min_motion_th = c.min_motion_m
+
+            class data:  # noqa: N801
+                max_range = c.max_range_m
+
+        return AdaptiveThreshold(_Cfg)
+
+    def _restart(self) -> None:
+        c = self.config
+        self._map = VoxelHashMap(c.voxel_size_m, c.max_range_m, c.max_points_per_voxel)
+        self._threshold = self._new_threshold()
+        self._last_pose = np.eye(4)
+        self._last_delta = np.eye(4)
+        self._last_ns: int | None = None
+        self._last_span_s = 0.0
+
+    def reset(self) -> None:
+        """Start over: odom becomes the sensor pose at the next revolution."""
+        self._restart()
+
+    @property
+    def pose_end(self) -> np.ndarray:
+        """The last committed pose (last point of the last revolution)."""
+        return self._last_pose.copy()
+
+    def predicted_pose(self) -> np.ndarray:
+        """Constant-velocity prediction of the next revolution's end pose."""
+        return self._last_pose @ self._last_delta
+
+    def register(self, points: np.ndarray, stamp_ns: int,
+                 movers_odom: np.ndarray | None = None) -> OdometryResult:
+        """
+        Register one revolution.
+
+        ``points``: POINT_DTYPE array (x, y, z m and time s relative to ``stamp_ns``, velodyne
+        frame). ``movers_odom``: optional (K, 3) cylinders [x_m, y_m, radius_m] in odom, the
+        tracked movers predicted to this revolution; their points are not registered when the
+        config's ``exclude_movers`` is set.
+        """
+        c = self.config
+        t_start = time.perf_counter()
+        stamp_ns = int(stamp_ns)
+        self.counters.revolutions += 1
+        restarted = self._last_ns is not None and stamp_ns <= self._last_ns
+        if restarted:
+            self.counters.restarts += 1
+            self._restart()
+        dt_s = 0.1 if self._last_ns is None else (stamp_ns - self._last_ns) * 1e-9
+
+        xyz = np.stack([points['x'], points['y'], points['z']], axis=1).astype(np.float64)
+        times = np.asarray(points['time'], dtype=np.float64)
+        valid = np.isfinite(xyz).all(axis=1) & np.isfinite(times)
+        n_in, n_invalid = len(xyz), int((~valid).sum())
+        if n_invalid:
+            self.counters.invalid_points += n_invalid
+            xyz, times = xyz[valid], times[valid]
+        span = float(times.max() - times.min()) if len(times) else 0.0
+        stamps = times if c.deskew and span > _MIN_DESKEW_SPAN_S else np.zeros(0)
+        frame = self._preprocessor.preprocess(xyz, stamps, self._last_delta)
+        initial_guess = self.predicted_pose()
+
+        n_excluded = 0
+        if c.exclude_movers and movers_odom is not None and len(movers_odom) and len(frame):
+            keep = self._outside_movers(frame, np.asarray(movers_odom, float), initial_guess)
+            n_excluded = int((~keep).sum())
+            frame = frame[keep]
+
+        frame_down = voxel_down_sample(frame, c.voxel_size_m * 0.5) if len(frame) else frame
+        source = voxel_down_sample(frame_down, c.voxel_size_m * 1.5) if len(frame) else frame
+        sigma = float(self._threshold.get_threshold())
+
+        def result(status: str, pose_end: np.ndarray, degenerate: bool, weakest: float,
+                   corr_m: float, corr_deg: float) -> OdometryResult:
+            delta = self._last_delta
+            frac = min(span / dt_s, 1.0) if dt_s > 0 else 0.0
+            pose = pose_end @ np.linalg.inv(fractional_motion(delta, frac))
+            rotvec = Rotation.from_matrix(delta[:3, :3]).as_rotvec()
+            std_p, std_r = c.position_std_m, math.radians(c.rotation_std_deg)
+            if status != STATUS_OK:
+                std_p, std_r = std_p * c.degraded_std_factor, std_r * c.degraded_std_factor
+            cov = np.diag([std_p**2] * 3 + [std_r**2] * 3)
+            self._last_ns = stamp_ns
+            self._last_span_s = span
+            return OdometryResult(
+                stamp_ns=stamp_ns, pose=_orthonormal(pose), pose_end=pose_end.copy(),
+                linear_velocity=delta[:3, 3] / dt_s if dt_s > 0 else np.zeros(3),
+                angular_velocity=rotvec / dt_s if dt_s > 0 else np.zeros(3),
+                covariance=cov, status=status,
+                registration_ms=(time.perf_counter() - t_start) * 1e3, n_points_in=n_in,
+                n_points_used=len(source), n_points_excluded=n_excluded,
+                n_points_invalid=n_invalid, degenerate=degenerate, weakest_constraint=weakest,
+                threshold_m=sigma, correction_m=corr_m, correction_deg=corr_deg,
+                resets=self.counters.resets,
+            )
+
+        if len(source) < c.min_points_used:
+            # Blind revolution (sensor blocked, all points filtered): nothing to register.
+            # Hold the pose and the map; the velocity is kept for the next prediction.
+            self.counters.insufficient += 1
+            return result(STATUS_RESTARTED if restarted else STATUS_INSUFFICIENT,
+                          self._last_pose, True, 0.0, 0.0, 0.0)
+
+        new_pose = self._registration.align_points_to_map(
+            points=source, voxel_map=self._map, initial_guess=initial_guess,
+            max_correspondance_distance=3.0 * sigma, kernel=sigma,
+        )
+        new_pose = np.asarray(new_pose, dtype=float)
+        deviation = np.linalg.inv(initial_guess) @ new_pose if np.isfinite(new_pose).all() \
+            else np.full((4, 4), np.nan)
+        corr_m = float(np.linalg.norm(deviation[:3, 3]))
+        corr_deg = _rotation_angle_deg(deviation[:3, :3]) if np.isfinite(deviation).all() \
+            else math.inf
+        if not (np.isfinite(corr_m) and corr_m <= c.max_correction_m
+                and corr_deg <= c.max_correction_deg):
+            # Failed registration: restart the map at the prediction so odom continues
+            # instead of drifting on a wrong match; the velocity estimate is kept.
+            self.counters.resets += 1
+            self._map.clear()
+            self._threshold = self._new_threshold()
+            self._map.update(frame_down, _orthonormal(initial_guess))
+            self._last_delta = np.linalg.inv(self._last_pose) @ _orthonormal(initial_guess)
+            self._last_pose = _orthonormal(initial_guess)
+            return result(STATUS_RESET, self._last_pose, True, 0.0,
+                          corr_m if np.isfinite(corr_m) else -1.0,
+                          corr_deg if np.isfinite(corr_deg) else -1.0)
+
+        weakest = 1.0 / 3.0
+        if c.degeneracy_check:
+            et, er = constraint_eigenvalues(source)
+            weakest = min(et, er)
+        degenerate = weakest < c.degenerate_eigen_ratio
+        if degenerate:
+            self.counters.degenerate += 1
+        self._threshold.update_model_deviation(deviation)
+        self._map.update(frame_down, new_pose)
+        self._last_delta = np.linalg.inv(self._last_pose) @ new_pose
+        self._last_pose = new_pose
+        if restarted:
+            status = STATUS_RESTARTED
+        else:
+            status = STATUS_DEGENERATE if degenerate else STATUS_OK
+        return result(status, new_pose, degenerate, weakest, corr_m, corr_deg)
+
+    @staticmethod
+    def _outside_movers(frame: np.ndarray, movers: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        # Movers into this revolution's (end-of-scan) sensor frame, then a vertical-cylinder
+        # test per point; K is small (the tracked movers), N a revolution.
+        inv = np.linalg.inv(pose)
+        centres = np.c_[movers[:, :2], np.zeros(len(movers))] @ inv[:3, :3].T + inv[:3, 3]
+        keep = np.ones(len(frame), dtype=bool)
+        r2 = movers[:, 2] ** 2
+        for k in range(len(movers)):
+            d2 = (frame[:, 0] - centres[k, 0]) ** 2 + (frame[:, 1] - centres[k, 1]) ** 2
+            keep &= d2 > r2[k]
+        return keep
