@@ -28,7 +28,7 @@ workers:
       - {x: 1.8, y: 9.0}
       - {x: 1.8, y: 6.5, speed_mps: 1.0}
       - {x: 7.0, y: 2.0, speed_mps: 1.1}
-      - {wait_s: 18.0, posture: sitting, face_deg: 180.0}
+      - {wait_s: 10.0, posture: sitting, face_deg: 180.0}
       - {x: 6.5, y: 6.8, speed_mps: 1.0}
       - {wait_s: 1.0, face_deg: 90.0}
       - {x: 6.5, y: 8.9, speed_mps: 0.9}

@@ -35,7 +35,6 @@ UDP or writes pcap / rosbag2 / JSON lines.
 from __future__ import annotations
 
 import numpy as np
-
 from ros_cw_safety.sim.scenario import Scenario, load_scenario, parse_scenario, scenario_names
 from ros_cw_safety.sim.simulator import EventTracker, PacketCarry, Revolution, Simulator
 from ros_cw_safety.sim.yamlnodes import ScenarioError

@@ -27,7 +27,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-
 from ros_cw_safety.contract import beacon_key
 from ros_cw_safety.sim.scenario import BeaconSpec
 from ros_cw_safety.sim.yamlnodes import ScenarioError

@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
 from ros_cw_safety.sim import geometry as geo
 from ros_cw_safety.sim.scenario import Scenario, SensorSpec
 from ros_cw_safety.sim.scene import Body, SceneState, car_box, hall_box
@@ -62,7 +61,8 @@ class Vlp16Model:
     def revolution_sequences(self, n: int) -> tuple[int, int]:
         """Global sequence range [j0, j1) of revolution ``n`` (rotor azimuth in [0, 360°))."""
         dt = vlp16.FIRING_SEQUENCE_S
-        return (math.ceil(n * self.rev_s / dt - 1e-9), math.ceil((n + 1) * self.rev_s / dt - 1e-9))
+        return (math.ceil(n * self.rev_s / dt - 1e-9),
+                math.ceil((n + 1) * self.rev_s / dt - 1e-9))
 
     def firings(self, j0: int, j1: int, az_offset_rad: float = 0.0) -> Firings:
         """Geometry of sequences [j0, j1)."""
@@ -72,7 +72,8 @@ class Vlp16Model:
         ca, sa = np.cos(az), np.sin(az)
         cw, sw = np.cos(LASER_OMEGA), np.sin(LASER_OMEGA)
         d = np.stack([cw * ca, -cw * sa, np.broadcast_to(sw, ca.shape)], axis=-1)
-        o = LASER_VC_M[None, :, None] * np.stack([-sw * ca, sw * sa, np.broadcast_to(cw, ca.shape)], axis=-1)
+        o = LASER_VC_M[None, :, None] * np.stack(
+            [-sw * ca, sw * sa, np.broadcast_to(cw, ca.shape)], axis=-1)
         return Firings(seq, t, az, d, o)
 
 
@@ -155,7 +156,7 @@ class RayCaster:
         smid = 0.5 * (sensor_pose_a[:3] + sensor_pose_b[:3])
         smove = float(np.linalg.norm(sensor_pose_b[:2] - sensor_pose_a[:2]))
         tan_w = np.tan(LASER_OMEGA)
-        for i, (ba, bb) in enumerate(zip(a.bodies, b.bodies)):
+        for i, (ba, bb) in enumerate(zip(a.bodies, b.bodies, strict=True)):
             if not (ba.present or bb.present):
                 continue
             if not ba.present:

@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import IO
 
 import numpy as np
-
 from ros_cw_safety.contract import FRAME_SENSOR
 from ros_cw_safety.errors import CwSafetyError
 from ros_cw_safety.velodyne import vlp16
@@ -165,7 +164,7 @@ class BagSink:
         if len(packets) == 0:
             return
         pk = [self._pkt(stamp=self._stamp(int(s)), data=np.array(p, np.uint8))
-              for p, s in zip(packets, stamps_ns)]
+              for p, s in zip(packets, stamps_ns, strict=True)]
         msg = self._scan(header=self._hdr(stamp=self._stamp(int(stamps_ns[0])),
                                           frame_id=FRAME_SENSOR), packets=pk)
         self.writer.write(self.conn, int(receive_ns), self.ts.serialize_cdr(msg, SCAN_TYPE))

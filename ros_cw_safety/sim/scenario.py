@@ -10,7 +10,8 @@ the file, radians in code). Top-level keys::
     ground:   {z, slope_x, slope_y, reflectivity}   # z = z + slope_x x + slope_y y
     pit:      {x, y, size_x, size_y, depth, yaw_deg}             # semi-underground space
     hall:     {x, y, size_x, size_y, height}                    # indoor room (elevator hall)
-    elevators: [{id, wall: north|south|east|west, offset, width, depth, doors: [[open_s, close_s]]}]
+    elevators: [{id, wall: north|south|east|west, offset, width, depth,
+                 doors: [[open_s, close_s]]}]
     statics:  [{kind: cone|post|truck|chair|box, x, y, yaw_deg, size_x, size_y, size_z}]
     ropes:    [[post_index, post_index], ...]                   # rope between two posts
     machine:  {x, y, yaw_deg, cycle: {...}, schedule: [...], motion_area_radius_m}
@@ -33,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-
 from ros_cw_safety.sim.yamlnodes import Fields, ScenarioError, YNode, compose
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / 'scenarios'
@@ -287,8 +287,8 @@ def parse_scenario(text: str, source: str = '<scenario>') -> Scenario:
     for i, n in enumerate(wnodes):
         w = _worker(n, i, proto)
         if w.object_id in seen:
-            raise n.fail(f'duplicate worker id {w.object_id!r} (first on line {seen[w.object_id]})',
-                         key='id')
+            first = seen[w.object_id]
+            raise n.fail(f'duplicate worker id {w.object_id!r} (first on line {first})', key='id')
         seen[w.object_id] = n.line
         workers.append(w)
     return Scenario(name, description, duration_s, seed, sensor, ground, pit, hall, elevators,
@@ -355,7 +355,8 @@ def _elevator(node: YNode, hall: BoxRegion | None) -> Elevator:
     wall = f.string('wall', choices=('north', 'south', 'east', 'west'))
     wall_len = hall.size_x if wall in ('north', 'south') else hall.size_y
     width = f.number('width', 1.0, lo=0.6, hi=3.0, unit='m')
-    offset = f.number('offset', lo=-wall_len / 2 + width / 2, hi=wall_len / 2 - width / 2, unit='m')
+    offset = f.number('offset', lo=-wall_len / 2 + width / 2, hi=wall_len / 2 - width / 2,
+                      unit='m')
     depth = f.number('depth', 1.5, lo=0.8, hi=4.0, unit='m')
     windows = []
     for wn in f.sequence('doors'):
@@ -402,7 +403,7 @@ def _rope(node: YNode, statics: tuple[StaticObject, ...]) -> tuple[int, int]:
             isinstance(e.value, int) and not isinstance(e.value, bool) for e in v)):
         raise node.fail('expected [post_index, post_index] (indices into statics)')
     a, b = v[0].value, v[1].value
-    for e, i in zip(v, (a, b)):
+    for e, i in zip(v, (a, b), strict=True):
         if not (0 <= i < len(statics)) or statics[i].kind != 'post':
             raise e.fail(f'statics[{i}] is not a post')
     return a, b
@@ -551,7 +552,8 @@ def elevator_frame(hall: BoxRegion, e: Elevator) -> tuple[np.ndarray, np.ndarray
     """(doorway centre on the wall, outward normal, along-wall unit vector) in the site frame."""
     hx, hy = hall.size_x / 2, hall.size_y / 2
     normal = {'north': (0, 1), 'south': (0, -1), 'east': (1, 0), 'west': (-1, 0)}[e.wall]
-    along = np.array([-normal[1], normal[0]], float)
+    # offset runs along +x on the north/south walls, along +y on the east/west walls
+    along = np.array([1.0, 0.0]) if e.wall in ('north', 'south') else np.array([0.0, 1.0])
     n = np.array(normal, float)
     centre = np.array([hall.x, hall.y]) + n * (hy if e.wall in ('north', 'south') else hx)
     return centre + along * e.offset, n, along

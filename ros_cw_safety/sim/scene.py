@@ -13,9 +13,14 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from ros_cw_safety.sim.scenario import (
-    BoxRegion, MachineSpec, Scenario, WorkerSpec, elevator_car, elevator_frame)
+    BoxRegion,
+    MachineSpec,
+    Scenario,
+    WorkerSpec,
+    elevator_car,
+    elevator_frame,
+)
 
 # Reflectivity (VLP-16 calibrated, 0..100 diffuse, 101..255 retro-reflective) per material.
 REFL_CLOTH = 22.0
@@ -35,7 +40,7 @@ STATIC_CLASS = {'cone': 'cone', 'post': 'post', 'truck': 'truck', 'chair': 'chai
 
 @dataclass
 class Body:
-    """One ground-truth object at an instant: truth fields plus its solid primitives (site frame)."""
+    """One ground-truth object at an instant: truth fields and solid primitives (site frame)."""
 
     object_id: str
     cls: str  # worker | bucket | machine | truck | cone | post | chair | box | door
@@ -136,6 +141,15 @@ class WorkerMotion:
     def __init__(self, spec: WorkerSpec) -> None:
         self.spec = spec
         seg_t0, seg_t1, p0, p1, posture, face = [], [], [], [], [], []
+
+        def add(t: float, dur: float, a, b, post: str, yaw: float) -> None:
+            seg_t0.append(t)
+            seg_t1.append(t + dur)
+            p0.append(a)
+            p1.append(b)
+            posture.append(post)
+            face.append(yaw)
+
         t = spec.start_s
         steps = list(spec.path)
         if spec.loop and len(steps) > 1:
@@ -151,8 +165,7 @@ class WorkerMotion:
                 current_posture = step.posture
                 if step.face is not None:
                     heading = step.face
-                seg_t0.append(t); seg_t1.append(t + dur); p0.append(pos); p1.append(pos)
-                posture.append(current_posture); face.append(heading)
+                add(t, dur, pos, pos, current_posture, heading)
             else:
                 target = np.array([step.x, step.y])
                 dist = float(np.linalg.norm(target - pos))
@@ -160,8 +173,7 @@ class WorkerMotion:
                 if dist > 1e-9:
                     heading = math.atan2(*(target - pos)[::-1])
                 current_posture = 'standing'
-                seg_t0.append(t); seg_t1.append(t + dur); p0.append(pos); p1.append(target)
-                posture.append('walking' if dist > 1e-9 else step.posture); face.append(heading)
+                add(t, dur, pos, target, 'walking' if dist > 1e-9 else step.posture, heading)
                 pos = target
             t += dur
         self.period = t - spec.start_s
@@ -386,8 +398,8 @@ class Scene:
             return Body(o.object_id, cls, centre, o.yaw, size, box_c=box_c, box_h=box_h,
                         box_yaw=np.array([o.yaw, o.yaw]), box_refl=np.array([REFL_TRUCK] * 2))
         refl = {'chair': 30.0, 'box': 40.0}[o.kind]
-        return Body(o.object_id, cls, centre, o.yaw, size, box_c=centre[None], box_h=size[None] / 2,
-                    box_yaw=np.array([o.yaw]), box_refl=np.array([refl]))
+        return Body(o.object_id, cls, centre, o.yaw, size, box_c=centre[None],
+                    box_h=size[None] / 2, box_yaw=np.array([o.yaw]), box_refl=np.array([refl]))
 
     def _ropes(self) -> list[Body]:
         out = []

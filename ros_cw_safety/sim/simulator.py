@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
 from ros_cw_safety import points as P
 from ros_cw_safety.rosenv import config_dir
 from ros_cw_safety.sim import beacons as B
@@ -210,7 +209,9 @@ class Simulator:
             'sensor_pose': T.sensor_pose_record(sa.sensor),
             'machine': T.machine_record(sa.machine), 'objects': objects,
         }
-        cat = (lambda xs, dt_: np.concatenate(xs) if xs else np.zeros(0, dt_))
+        def cat(xs: list, dt_) -> np.ndarray:
+            return np.concatenate(xs) if xs else np.zeros(0, dt_)
+
         return Revolution(n, stamp, cat(pts_list, P.POINT_DTYPE), cat(obj_list, np.int32),
                           cat(lab_list, np.uint8), record, active, f.seq, f.azimuth_rad[:, 0],
                           strong_m.reshape(shape), strong_refl.reshape(shape), last_m, last_refl)
@@ -248,7 +249,7 @@ class Simulator:
 
     # --- packets ------------------------------------------------------------------------
 
-    def packets_for(self, rev: Revolution, carry: 'PacketCarry') -> tuple[np.ndarray, np.ndarray]:
+    def packets_for(self, rev: Revolution, carry: PacketCarry) -> tuple[np.ndarray, np.ndarray]:
         """
         (packets (P, 1206) uint8, first-firing sim time of each packet (P,)).
 
@@ -280,7 +281,7 @@ class Simulator:
     # --- beacons ------------------------------------------------------------------------
 
     def advertisements(self, t_a: float, t_b: float) -> list[dict]:
-        """iBeacon advertisements heard in sim time [t_a, t_b), time-ordered."""
+        """IBeacon advertisements heard in sim time [t_a, t_b), time-ordered."""
         spec = self.scenario.beacons
         if not spec.enabled:
             return []
@@ -386,7 +387,7 @@ class EventTracker:
         for o in rec['objects']:
             oid = o['object_id']
             if o['class'] == 'door':
-                state = 'opened' if o['moving'] or self._door_open(oid, stamp) else 'closed'
+                state = 'opened' if self._door_open(oid, stamp) else 'closed'
                 if self.door_state.get(oid, 'closed') != state:
                     out.append({'event': 'activity', 'kind': 'door', 'agent_id': oid,
                                 'subject': oid[:-5], 'state': state, 'start_ns': stamp,
@@ -418,7 +419,9 @@ class EventTracker:
                         out.append(ev)
             if hall is not None:
                 car = self._car_of(o['x_m'], o['y_m'])
-                prev = self.in_car.get(oid, '')
+                if oid not in self.in_car:  # first seen: arriving inside a car is no boarding
+                    self.in_car[oid] = car
+                prev = self.in_car[oid]
                 if car != prev:
                     if car:
                         out.append({'event': 'activity', 'kind': 'elevator_get_on',

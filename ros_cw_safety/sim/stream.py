@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
 from ros_cw_safety.sim import outputs as O
 from ros_cw_safety.sim.simulator import EventTracker, PacketCarry, Simulator
 from ros_cw_safety.sim.truth import TruthWriter

@@ -37,7 +37,8 @@ Revolution record (state at the revolution's first firing)::
          "visible": bool,          # at least sensor.min_points_visible returns this revolution
          "n_points": int}]}        # strongest returns on the object this revolution
 
-Event records (written when the event starts; ``end_ns`` when known)::
+Event records (instant events when they happen; activities with a duration — near_machine,
+sitting, waiting — once they end, with ``start_ns`` and ``end_ns``)::
 
     {"event": "sim_start", "stamp_ns", "t0_ns", "scenario", "seed", "rpm", "return_mode",
      "revolution_s", "workers": [{"object_id", "worker_id", "beacon"}]}
@@ -58,7 +59,7 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any, IO
+from typing import IO, Any
 
 import numpy as np
 

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Any, Iterator
 
 import yaml
-
 from ros_cw_safety.errors import CwSafetyError
 
 
@@ -139,7 +138,7 @@ class Fields:
         return v
 
     def boolean(self, key: str, default: bool | None = None) -> bool:
-        """true or false."""
+        """True or false."""
         node = self.raw(key, required=default is None)
         if node is None:
             return bool(default)

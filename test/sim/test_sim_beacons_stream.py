@@ -9,7 +9,6 @@ import time
 
 import numpy as np
 import pytest
-
 from ros_cw_safety.sim import Simulator, load_scenario, parse_scenario
 from ros_cw_safety.sim.beacons import blocking, rssi_model
 from ros_cw_safety.sim.scenario import BeaconSpec
@@ -38,7 +37,7 @@ def test_simulated_adverts_follow_the_path_loss_of_the_true_distance():
     for a in ads:
         by_addr.setdefault(a['address'], []).append(a)
     assert len(by_addr) == 4
-    for addr, items in by_addr.items():
+    for items in by_addr.values():
         rate = len(items) / 60.0
         assert 0.75 <= rate <= 1.0  # ~1 Hz with 10 % losses
         md = bytes.fromhex(items[0]['manufacturer_data']['76'])
@@ -61,7 +60,7 @@ workers:
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(('127.0.0.1', 0))
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
-    rx.settimeout(0.5)
+    rx.settimeout(2.0)  # longer than the dropout
     port = rx.getsockname()[1]
     got = []
 
@@ -69,7 +68,7 @@ workers:
         while True:
             try:
                 data = rx.recv(2048)
-            except socket.timeout:
+            except TimeoutError:
                 return
             got.append((time.time_ns(), data))
 

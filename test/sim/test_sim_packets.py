@@ -8,14 +8,13 @@ import json
 import numpy as np
 import pytest
 import velodyne_decoder as vd
-from scipy.spatial import cKDTree
-
 from ros_cw_safety.sim import PacketCarry, Simulator, load_scenario, sensor_to_site
 from ros_cw_safety.sim.outputs import BagSink, PcapSink, velodyne_typestore
 from ros_cw_safety.sim.stream import StreamOptions, run_stream
 from ros_cw_safety.velodyne import vlp16
 from ros_cw_safety.velodyne.decoder import Vlp16Decoder
 from ros_cw_safety.velodyne.encoder import encode_packets, us_past_hour
+from scipy.spatial import cKDTree
 
 T0_NS = 1_700_000_000_000_000_000
 

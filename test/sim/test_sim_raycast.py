@@ -7,8 +7,8 @@ import math
 
 import numpy as np
 import pytest
-
-from ros_cw_safety.sim import Simulator, geometry as geo, parse_scenario
+from ros_cw_safety.sim import Simulator, parse_scenario
+from ros_cw_safety.sim import geometry as geo
 
 EMPTY = """\
 name: empty

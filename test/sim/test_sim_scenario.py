@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from ros_cw_safety.sim import ScenarioError, Simulator, load_scenario, parse_scenario
 from ros_cw_safety.sim.scenario import scenario_names
 
@@ -58,11 +57,14 @@ def test_a_valid_text_parses():
 @pytest.mark.parametrize(('text', 'match'), [
     (GOOD.replace('  height_m: 1.3', '  height_m: 1.3\n  colour: red'),
      r'good\.yaml:6: sensor\.colour: unknown key'),
-    (GOOD.replace('  mount: fixed\n', ''), r'good\.yaml:4: sensor: missing required field "mount"'),
+    (GOOD.replace('  mount: fixed\n', ''),
+     r'good\.yaml:4: sensor: missing required field "mount"'),
     (GOOD.replace('speed_mps: 1.0', 'speed_mps: -0.5'),
-     r'good\.yaml:13: workers\[0\]\.path\[1\]\.speed_mps: must be in \(0\.0, 1\.5\] m/s, got -0\.5'),
+     r'good\.yaml:13: workers\[0\]\.path\[1\]\.speed_mps: '
+     r'must be in \(0\.0, 1\.5\] m/s, got -0\.5'),
     (GOOD.replace('{x: 6.0, y: 5.0,', '{x: 6.0, y: 5.0, z: -0.8,'),
-     r'good\.yaml:13: workers\[0\]\.path\[1\]\.z: .*below the terrain \(path through the ground\)'),
+     r'good\.yaml:13: workers\[0\]\.path\[1\]\.z: '
+     r'.*below the terrain \(path through the ground\)'),
     (GOOD.replace('{x: 6.0, y: 5.0,', '{x: 14.0, y: 0.0,'),
      r'good\.yaml:13: workers\[0\]\.path\[1\]: path passes through truck'),
     (GOOD.replace('    worker_id: w1\n', '    worker_id: w1\n    height_m: 2.5\n'),
