@@ -54,7 +54,7 @@ def bench_core(n_agents: int, seconds: float) -> None:
         bounce = np.abs(pos) > 15
         vel[bounce] *= -1
         agents = [Agent(i, float(x), float(y), float(vx), float(vy))
-                  for i, ((x, y), (vx, vy)) in enumerate(zip(pos, vel))]
+                  for i, ((x, y), (vx, vy)) in enumerate(zip(pos, vel, strict=True))]
         # CPU time of this process: the wall clock on a shared machine measures the neighbours.
         t0 = time.thread_time()
         engine.step(t, pose, agents, bucket)
@@ -67,16 +67,15 @@ def bench_core(n_agents: int, seconds: float) -> None:
 
 def bench_dds(entries: int) -> None:
     sys.path[:0] = [str(ROOT / 'test'), str(ROOT / 'test' / 'zones')]
+    import os
+
     import yaml
     from diagnostic_msgs.msg import DiagnosticArray
     from geofence_feed import Feed
-    from ros_harness import NodeProcess, RosProbe, allocate_domain, wait_until
-
     from ros_cw_safety import contract as c
     from ros_cw_safety.ros.diagnostics import values_dict
     from ros_cw_safety.rosenv import ros_environment
-
-    import os
+    from ros_harness import NodeProcess, RosProbe, allocate_domain, wait_until
 
     dom, lock = allocate_domain()
     env = ros_environment(dom, 'localhost')
@@ -108,21 +107,21 @@ def bench_dds(entries: int) -> None:
             n0 = len(alerts)
             feed.move(1, 3.0, 1.0)
             t_in = feed.changed_at[1]
-            i = wait_until(lambda: level_after(n0, 'DANGER'), 5.0, 'DANGER') - 1
+            i = wait_until(lambda n0=n0: level_after(n0, 'DANGER'), 5.0, 'DANGER') - 1
             reaction.append(probe.receive_times[c.TOPIC_ALERTS][i] - t_in)
             n1 = len(alerts)
             feed.move(1, 15.0, 0.0)
-            wait_until(lambda: level_after(n1, 'CLEAR'), 5.0, 'CLEAR')
+            wait_until(lambda n1=n1: level_after(n1, 'CLEAR'), 5.0, 'CLEAR')
         faults = []
         for _ in range(5):
             n2 = len(alerts)
             feed.send['points'] = False
             t_stop = time.monotonic()  # the last cloud went out <= 0.1 s before this
-            i = wait_until(lambda: level_after(n2, 'FAULT'), 5.0, 'FAULT') - 1
+            i = wait_until(lambda n2=n2: level_after(n2, 'FAULT'), 5.0, 'FAULT') - 1
             faults.append(probe.receive_times[c.TOPIC_ALERTS][i] - t_stop)
             feed.send['points'] = True
             n3 = len(alerts)
-            wait_until(lambda: level_after(n3, 'CLEAR'), 5.0, 'recovery')
+            wait_until(lambda n3=n3: level_after(n3, 'CLEAR'), 5.0, 'recovery')
         ms = [r * 1e3 for r in reaction]
         print(f'dds: {entries} entries, input published -> DANGER received: '
               f'p50 {_pct(ms, 50):.1f} ms, p95 {_pct(ms, 95):.1f} ms, max {max(ms):.1f} ms')

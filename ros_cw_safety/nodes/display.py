@@ -26,7 +26,6 @@ import shapely
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-
 from ros_cw_safety import contract as c
 from ros_cw_safety.config import meta, validate
 from ros_cw_safety.errors import ConfigError
@@ -99,6 +98,7 @@ class DisplayState:
         self._cond.notify_all()
 
     def set_alerts(self, msg: DiagnosticArray) -> None:
+        """An alert message arrived (the only input that re-arms the watchdog)."""
         overall: dict[str, Any] = {}
         agents = []
         for st in msg.status:
@@ -129,6 +129,7 @@ class DisplayState:
             self._bump()
 
     def set_zones(self, msg: DiagnosticArray) -> None:
+        """The latched zones arrived."""
         zones = []
         for st in msg.status:
             v = values_dict(st)
@@ -143,6 +144,7 @@ class DisplayState:
             self._zones = zones
 
     def set_tracks(self, msg: DiagnosticArray, source: str) -> None:
+        """Tracks (or identified tracks) arrived."""
         rows = []
         for st in msg.status:
             if not st.name.startswith('track/'):
@@ -159,6 +161,7 @@ class DisplayState:
             self._tracks_mono[source] = time.monotonic()
 
     def set_odom(self, msg: Odometry) -> None:
+        """Odometry arrived: place the machine."""
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
         m = self.cfg.machine
@@ -170,6 +173,7 @@ class DisplayState:
                              'tail_swing_radius_m': m.tail_swing_radius_m}
 
     def set_activities(self, msg: DiagnosticArray) -> None:
+        """Activities arrived."""
         acts = []
         for st in msg.status:
             v = values_dict(st)
@@ -302,7 +306,8 @@ class DisplayNode(Node):
         try:
             self.server = DisplayServer(self.state, self.cfg.bind_address, self.cfg.port)
         except OSError as err:
-            msg = f'port: cannot listen on {self.cfg.bind_address}:{self.cfg.port} ({err.strerror})'
+            where = f'{self.cfg.bind_address}:{self.cfg.port}'
+            msg = f'port: cannot listen on {where} ({err.strerror})'
             raise ConfigError(msg) from err
         self.server.start()
         self.url = f'http://{self.cfg.bind_address}:{self.server.port}/'
@@ -355,7 +360,8 @@ def run(args: argparse.Namespace) -> int:
         from ros_cw_safety.rosenv import ros_environment
 
         os.environ.update(ros_environment(args.domain_id))
-    ros_args = ['cw-safety-display', '--ros-args', '-p', f'port:={args.port}', '-p', f'bind_address:={args.bind}',
+    ros_args = ['cw-safety-display', '--ros-args', '-p', f'port:={args.port}',
+                '-p', f'bind_address:={args.bind}',
                 '-p', f'watchdog_s:={float(args.watchdog)}']
     return run_node(DisplayNode, ros_args)
 

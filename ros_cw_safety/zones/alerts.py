@@ -1,6 +1,7 @@
 """
-The alert logic (pure): input staleness, the machine's state, and the per-agent alert state
-machine with hysteresis and debounce.
+The alert logic (pure): input staleness, machine state, per-agent alert state machine.
+
+Hysteresis and debounce keep each agent's level steady.
 
 Per agent and revolution two raw levels are computed: ``enter`` against the fences as drawn,
 ``hold`` against the fences widened by the hysteresis. A level is gained when ``enter`` reaches
@@ -137,7 +138,8 @@ class MachineState:
             t0, p0 = self._prev
             dt = (stamp_ns - t0) * 1e-9
             if dt > 1e-3:
-                self.swing_rate_rad_s = abs(math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau)) / dt
+                dyaw = math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau)
+                self.swing_rate_rad_s = abs(dyaw) / dt
                 self.travel_speed_mps = math.hypot(pose.x_m - p0.x_m, pose.y_m - p0.y_m) / dt
                 moving = (self.swing_rate_rad_s > cfg.operating_swing_rate_rad_s
                           or self.travel_speed_mps > cfg.operating_travel_speed_mps)

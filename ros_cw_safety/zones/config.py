@@ -26,7 +26,8 @@ class MachineConfig:
         'Sensor yaw relative to the upper structure heading (0 = sensor x looks along the arm).',
         min=-3.1416, max=3.1416))
     body_length_m: float = field(default=4.2, metadata=meta(
-        'Length of the upper structure footprint, centred on the swing centre.', min=0.5, max=20.0))
+        'Length of the upper structure footprint, centred on the swing centre.',
+        min=0.5, max=20.0))
     body_width_m: float = field(default=2.6, metadata=meta(
         'Width of the upper structure footprint.', min=0.5, max=10.0))
     tail_swing_radius_m: float = field(default=2.3, metadata=meta(

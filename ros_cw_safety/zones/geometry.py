@@ -1,6 +1,8 @@
 """
-Zone geometry (shapely, pure): zones in ``odom`` or relative to the machine, the machine pose,
-and the motion area swept by the bucket, arm and upper structure over the recent past.
+Zone geometry (shapely, pure): zones, the machine pose, the swept motion area.
+
+Zones lie in ``odom`` or relative to the machine; the motion area is the region swept by the
+bucket, arm and upper structure over the recent past.
 
 Frames: ``odom`` is the site frame (KISS-ICP's first pose); ``base_link`` is the machine's
 upper structure: origin at the swing centre, x along the arm, z up. A zone given in

@@ -116,7 +116,8 @@ def _fail(origin: str, where: str, what: str) -> ZonesFileError:
 def _check_keys(origin: str, where: str, item: Mapping[str, Any], known: set[str]) -> None:
     unknown = sorted(set(item) - known)
     if unknown:
-        raise _fail(origin, where, f'unknown key {unknown[0]!r} (known: {", ".join(sorted(known))})')
+        known_list = ', '.join(sorted(known))
+        raise _fail(origin, where, f'unknown key {unknown[0]!r} (known: {known_list})')
 
 
 def _ring(origin: str, where: str, raw: Any) -> Polygon:
@@ -147,7 +148,8 @@ def _frame(origin: str, where: str, item: Mapping[str, Any], default: str) -> st
     frame = item.get('frame_id', default)
     if frame not in ZONE_FRAMES:
         raise _fail(origin, where, f'frame_id {frame!r} is not supported (use '
-                    f'{" or ".join(ZONE_FRAMES)}: odom = site, base_link = swings with the machine)')
+                    f'{" or ".join(ZONE_FRAMES)}: odom = site, '
+                    'base_link = swings with the machine)')
     return frame
 
 
@@ -176,7 +178,8 @@ def parse_site(doc: Any, origin: str = '<zones>') -> SiteModel:
     if doc.get('version', 1) != 1:
         raise _fail(origin, 'version', f'only version 1 is known, got {doc.get("version")!r}')
     if 'zones' not in doc:
-        raise _fail(origin, 'top level', 'no zones key (write zones: [] to use derived zones only)')
+        raise _fail(origin, 'top level',
+                    'no zones key (write zones: [] to use derived zones only)')
     default_frame = doc.get('frame_id', FRAME_ODOM)
     if default_frame not in ZONE_FRAMES:
         raise _fail(origin, 'frame_id', f'{default_frame!r} is not supported (use '
@@ -240,10 +243,12 @@ def parse_site(doc: Any, origin: str = '<zones>') -> SiteModel:
         where = f'modifier {name!r}'
         kind = item.get('kind')
         if kind not in MODIFIER_KINDS:
-            raise _fail(origin, where, f'unknown kind {kind!r} (known: {", ".join(MODIFIER_KINDS)};'
+            raise _fail(origin, where, f'unknown kind {kind!r} (known: '
+                        f'{", ".join(MODIFIER_KINDS)};'
                         ' the machine and bucket come from odometry and tracks)')
         if _frame(origin, where, item, default_frame) != FRAME_ODOM:
-            raise _fail(origin, where, 'door modifiers are fixed to the site: frame_id must be odom')
+            raise _fail(origin, where,
+                        'door modifiers are fixed to the site: frame_id must be odom')
         if 'polygon' not in item:
             raise _fail(origin, where, 'no polygon')
         z_min, z_max = item.get('z_min_m', -10.0), item.get('z_max_m', 10.0)

@@ -16,7 +16,6 @@ from ros_harness import NodeProcess, wait_until
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'zones'))
 from cdp_browser import Browser  # noqa: E402
 from geofence_feed import Feed  # noqa: E402
-
 from ros_cw_safety import contract as c  # noqa: E402
 
 ZONES = {'version': 1, 'derived': {'motion_area': True, 'pit': False}, 'zones': [{

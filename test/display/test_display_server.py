@@ -10,7 +10,6 @@ from importlib import resources
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-
 from ros_cw_safety import contract as c
 from ros_cw_safety.cli import build_parser
 from ros_cw_safety.nodes.display import DisplayConfig, DisplayServer, DisplayState

@@ -8,14 +8,13 @@ import time
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Header
-
 from ros_cw_safety import contract as c
 from ros_cw_safety.points import empty_points
 from ros_cw_safety.ros.diagnostics import make_status
 from ros_cw_safety.ros.pointcloud2 import to_msg
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
 
 
 def _stamp(ns: int):
@@ -49,7 +48,7 @@ class Feed:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, daemon=True)
 
-    def start(self) -> 'Feed':
+    def start(self) -> Feed:
         self._thread.start()
         return self
 

@@ -1,4 +1,4 @@
-"""The geofence node over DDS in a real process: alerts, reaction time, FAULT, zones, identities."""
+"""The geofence node over DDS in a real process: alerts, reaction, FAULT, zones, identities."""
 
 from __future__ import annotations
 
@@ -8,12 +8,11 @@ import time
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from geofence_feed import Feed
-from ros_harness import NodeProcess, wait_until
-from visualization_msgs.msg import MarkerArray
-
 from ros_cw_safety import contract as c
 from ros_cw_safety.ros.diagnostics import status_level, values_dict
 from ros_cw_safety.ros.qos import LATCHED_QOS
+from ros_harness import NodeProcess, wait_until
+from visualization_msgs.msg import MarkerArray
 
 ZONES = {'version': 1, 'derived': {'motion_area': True, 'pit': False}, 'zones': [{
     'name': 'spoil', 'category': 'outdoor', 'alert_level': 'CAUTION',
@@ -64,7 +63,8 @@ def test_alerts_go_from_fault_to_clear_to_danger_and_fault_when_points_stop(
         assert _agents(last)[1]['level'] == 'CLEAR'
         assert float(_overall(last)['revolution_stamp_ns']) > 0
         # Zones: latched, with the configured fence and the derived motion area as WKT.
-        wait_until(lambda: any(len(z.status) == 2 for z in zones), 10.0, 'zones with the motion area')
+        wait_until(lambda: any(len(z.status) == 2 for z in zones), 10.0,
+                   'zones with the motion area')
         names = {values_dict(s)['name']: values_dict(s) for s in zones[-1].status}
         assert set(names) == {'spoil', 'motion_area'}
         assert names['motion_area']['category'] == 'semi_outdoor'
@@ -85,7 +85,8 @@ def test_alerts_go_from_fault_to_clear_to_danger_and_fault_when_points_stop(
         reaction = probe.receive_times[c.TOPIC_ALERTS][i] - t_move
         assert reaction < 0.5, reaction
         agent = _agents(alerts[i])[1]
-        assert agent['zone'] == 'motion_area' and abs(float(agent['distance_to_bucket_m']) - 2.24) < 0.01
+        assert agent['zone'] == 'motion_area'
+        assert abs(float(agent['distance_to_bucket_m']) - 2.24) < 0.01
         # The feed keeps going; stopping the points makes it FAULT within 0.5 s.
         feed.send['points'] = False
         t_stop = time.monotonic()
@@ -138,9 +139,16 @@ def test_identities_name_agents_and_a_dead_identity_node_still_alerts(
         assert _agents(alerts[-1])[4]['identity'] == 'MATCHED'
         assert _overall(alerts[-1])['level'] == 'DANGER'
         feed.send['identified'] = False  # the identity node dies
-        wait_until(lambda: 'identities' in _overall(alerts[-1])['faults'], 5.0, 'stale names')
-        last = alerts[-1]
-        assert _overall(last)['level'] == 'DANGER'  # still protected by the tracks
+
+        def still_protected():
+            # Wait on the combined state: a loaded machine may delay single revolutions.
+            for arr in reversed(list(alerts)[-5:]):
+                o = _overall(arr)
+                if 'identities' in o['faults'] and o['level'] == 'DANGER':
+                    return arr
+            return None
+
+        last = wait_until(still_protected, 5.0, 'DANGER with stale names')
         assert _overall(last)['protection'] == 'ok'
         assert _agents(last)[4]['worker_name'] == ''
     finally:

@@ -7,7 +7,6 @@ import math
 from dataclasses import replace
 
 import pytest
-
 from ros_cw_safety.zones.alerts import (
     Bucket,
     GeofenceEngine,

@@ -6,8 +6,6 @@ import ast
 from pathlib import Path
 
 import numpy as np
-from shapely.geometry import Point, box
-
 from ros_cw_safety.zones.framework import (
     ActivityClassifier,
     Agent,
@@ -16,6 +14,7 @@ from ros_cw_safety.zones.framework import (
     door_state,
 )
 from ros_cw_safety.zones.site_file import DoorSpec
+from shapely.geometry import Point, box
 
 REV = 100_000_000
 DOOR = box(1.4, 7.85, 2.4, 8.05)
@@ -26,7 +25,8 @@ def test_door_state_from_points_on_the_leaf() -> None:
     rng = np.random.default_rng(0)
     leaf = np.column_stack([rng.uniform(1.5, 2.3, 40), np.full(40, 7.95),
                             rng.uniform(-0.4, 0.9, 40)])
-    car = np.column_stack([rng.uniform(1.5, 2.3, 40), np.full(40, 9.0), rng.uniform(-0.4, 0.9, 40)])
+    car = np.column_stack([rng.uniform(1.5, 2.3, 40), np.full(40, 9.0),
+                           rng.uniform(-0.4, 0.9, 40)])
     assert door_state(spec, leaf) == 'closed'
     assert door_state(spec, car) == 'opened'
 

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import math
 
-from shapely.geometry import Point, Polygon
-
 from ros_cw_safety.zones.config import MachineConfig, MotionAreaConfig
 from ros_cw_safety.zones.geometry import (
     MachinePose,
@@ -14,6 +12,7 @@ from ros_cw_safety.zones.geometry import (
     machine_pose_from_sensor,
     time_to_entry_s,
 )
+from shapely.geometry import Point, Polygon
 
 MACHINE = MachineConfig(sensor_offset_x_m=1.0, sensor_offset_y_m=0.5, max_reach_m=7.0)
 SECTOR = MotionAreaConfig(swing_circle=False, margin_m=0.0, simplify_m=0.0)
@@ -51,7 +50,7 @@ def test_swept_area_grows_with_the_swing_and_covers_the_sector_between_poses() -
         t = k * 100_000_000
         pose = MachinePose(0, 0, k * math.pi / 30)
         sizes.append(area.update(t, pose, _bucket(pose, 6.0)).area)
-    assert all(b >= a - 1e-6 for a, b in zip(sizes, sizes[1:]))
+    assert all(b >= a - 1e-6 for a, b in zip(sizes, sizes[1:], strict=False))
     assert sizes[-1] > 1.8 * first
     poly = area.polygon
     for deg in (10, 30, 45, 60, 80):  # the arm passed here

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from shapely.geometry import Point, box
-
 from ros_cw_safety.zones.config import PitConfig
 from ros_cw_safety.zones.pit import PitDetector
+from shapely.geometry import Point, box
 
 SENSOR_Z = 0.0  # odom origin at the sensor, 2 m above the ground
 GROUND_Z = -2.0

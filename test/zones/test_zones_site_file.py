@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from shapely.geometry import Point
-
 from ros_cw_safety.errors import ConfigError
 from ros_cw_safety.rosenv import config_dir
 from ros_cw_safety.zones.errors import ZonesFileError
 from ros_cw_safety.zones.site_file import load_site, parse_site
+from shapely.geometry import Point
 
 SQUARE = [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]]
 
