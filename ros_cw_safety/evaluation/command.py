@@ -36,6 +36,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='run the simulator faster than real time where the graph keeps up')
     p.add_argument('--graph', default=None,
                    help='bring-up file of the simulated graph (default: config/sim_graph.yaml)')
+    p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
+                   help='override one node parameter for this run (repeatable), e.g. '
+                        '--set tracker.association=nearest (VALUE is YAML)')
     p.add_argument('--no-detection-zone', action='store_true',
                    help='skip the ISO 16001-style detection-zone map (it takes a while)')
     p.add_argument('--rescore', action='store_true',
@@ -140,8 +143,27 @@ def _detection_zone_cached(scenario: str, out: Path, log: Callable[[str], None])
     return zone
 
 
+def parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
+    """``['tracker.gate.sigma=3', ...]`` -> ``{'tracker': {'gate': {'sigma': 3}}}``."""
+    import yaml
+    from ros_cw_safety.errors import ConfigError
+
+    out: dict[str, dict[str, Any]] = {}
+    for item in items:
+        key, sep, value = item.partition('=')
+        parts = key.strip().split('.')
+        if not sep or len(parts) < 2 or not all(parts):
+            raise ConfigError(f'--set {item!r}: expected NODE.PARAM=VALUE')
+        node = out.setdefault(parts[0], {})
+        for p in parts[1:-1]:
+            node = node.setdefault(p, {})
+        node[parts[-1]] = yaml.safe_load(value)
+    return out
+
+
 def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast: bool = False,
              graph: str | None = None, detection_zone: bool = True, rescore: bool = False,
+             overrides: dict[str, dict[str, Any]] | None = None,
              log: Callable[[str], None] = print) -> dict:
     """Run (or re-score) one scenario; write report.json, report.md and the pictures."""
     from ros_cw_safety.evaluation import plots, scorecard
@@ -159,7 +181,7 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
     else:
         result = run_graph(RunOptions(scenario=scenario, out_dir=out, duration_s=duration_s,
                                       fast=fast, graph_file=Path(graph) if graph else None,
-                                      log=log))
+                                      overrides=overrides or {}, log=log))
         recording = result.recording
         wall_s = result.wall_s
         recording.meta['wall_s'] = wall_s
@@ -229,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``cw-safety eval``."""
     report = evaluate(args.scenario, Path(args.out), duration_s=args.duration, fast=args.fast,
                       graph=args.graph, detection_zone=not args.no_detection_zone,
-                      rescore=args.rescore)
+                      rescore=args.rescore, overrides=parse_overrides(args.set))
     print('\n'.join(summary_lines(report)))
     print(f'report: {Path(args.out) / "report.md"}')
     return 0

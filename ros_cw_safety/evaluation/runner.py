@@ -69,6 +69,7 @@ class RunOptions:
     graph_file: Path | None = None
     ready_timeout_s: float = 40.0
     drain_s: float = 2.0
+    overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> parameters
     log: Callable[[str], None] = print
 
 
@@ -457,6 +458,12 @@ def run_graph(opts: RunOptions) -> RunResult:
         raise
     except Exception as err:  # noqa: BLE001 - a scenario the simulator will refuse clearly
         opts.log(f'eval: no scenario-derived parameters ({err})')
+    for name, params in opts.overrides.items():
+        spec = plan.bringup['nodes'].get(name)
+        if spec is None:
+            raise EvalError(f'--set {name}.…: no node {name!r} in this graph '
+                            f'(nodes: {", ".join(plan.bringup["nodes"])})')
+        spec['ros__parameters'] = _merge(spec.get('ros__parameters') or {}, params)
     graph_yaml = out / 'graph.yaml'
     graph_yaml.write_text(yaml.safe_dump(plan.bringup, sort_keys=False))
     if plan.left_out:
@@ -541,6 +548,9 @@ def run_graph(opts: RunOptions) -> RunResult:
         'sim_cpu_s': (sim_rusage.ru_utime + sim_rusage.ru_stime) if sim_rusage else None,
         'sim_wall_s': sim_wall,
         'sim_command': plan.sim_command,
+        'overrides': opts.overrides,
+        'parameters': {n: s.get('ros__parameters') or {} for n, s in
+                       plan.bringup['nodes'].items()},
     }
     rec.meta['sim_stats'] = sim_stats(out / 'sim.log')
     rec_path = out / 'recording.jsonl'

@@ -58,6 +58,7 @@ class ScoreConfig:
     """Matching rules of the scorecard (the issue's: workers matched within 0.5 m)."""
 
     match_radius_m: float = 0.5  # detection and MOT gate, horizontal distance
+    bucket_radius_m: float = 1.0  # a bucket candidate this close to the bucket found it
     identity_warmup_s: float = 15.0  # co-observation before identity.accuracy counts
     danger_merge_gap_s: float = 1.0  # entries/alerts closer than this are one event
     min_entry_s: float = 0.3  # a ground-truth entry shorter than this is a brush, not scored
@@ -370,6 +371,7 @@ def score_detection(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreCo
     """Worker candidates per revolution against visible ground-truth workers (site frame)."""
     per_rev = _per_revolution(truth, rec.topic(T_CANDIDATES))
     tp = fp = fn = 0
+    bucket_seen = bucket_found = 0
     bins = {'standing_within_15m': [0, 0], 'crouching_within_10m': [0, 0]}  # [tp, n]
     revs = 0
     for i, rev in enumerate(truth.revolutions):
@@ -390,6 +392,16 @@ def score_detection(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreCo
         tp += sum(visible[g] for g in matched_g)
         fp += len(cands) - len(pairs)  # a candidate on an invisible worker is neither
         fn += sum(v and k not in matched_g for k, v in enumerate(visible))
+        bucket = next((o for o in rev.get('objects', []) if o.get('class') == 'bucket'), None)
+        if msg is not None and bucket is not None and _visible(bucket):
+            bucket_seen += 1
+            bc = [d for d in msg.items if int(d.get('object_class', -1)) == c.CLASS_BUCKET]
+            if bc:
+                bxyz = np.array([[d['x'], d['y'], d['z']] for d in bc], dtype=float)
+                b_site = _scan_time_site(bxyz, rev, nxt)
+                bt = _scan_time_truth([bucket], rev, nxt)[0]
+                bucket_found += bool(np.min(np.hypot(*(b_site[:, :2] - bt).T))
+                                     <= cfg.bucket_radius_m)
         sp = rev['sensor_pose']
         for k, o in enumerate(ws):
             if not visible[k]:
@@ -412,6 +424,8 @@ def score_detection(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreCo
         'revolutions_with_candidates': len(per_rev),
         'recall_standing_within_15m': _ratio(*bins['standing_within_15m']),
         'recall_crouching_within_10m': _ratio(*bins['crouching_within_10m']),
+        # revolutions with the bucket visible in which a bucket candidate lies on it
+        'bucket_identified_rate': _ratio(bucket_found, bucket_seen),
     }
 
 

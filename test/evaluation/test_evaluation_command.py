@@ -61,3 +61,15 @@ def test_summary_shows_dashes_for_capabilities_not_built() -> None:
 
     lines = command.summary_lines(score(truth, rec))
     assert any(line.startswith('tracking    MOTA —') for line in lines)
+
+
+def test_set_options_become_nested_node_parameters() -> None:
+    got = command.parse_overrides(['tracker.association=nearest', 'tracker.gate.sigma=3.5',
+                                   'geofence.alert.enter_revolutions=2'])
+    assert got == {'tracker': {'association': 'nearest', 'gate': {'sigma': 3.5}},
+                   'geofence': {'alert': {'enter_revolutions': 2}}}
+
+
+def test_a_malformed_set_option_is_one_clear_error(tmp_path, capsys) -> None:
+    assert main(['eval', '--scenario', 'x', '--out', str(tmp_path), '--set', 'tracker']) == 2
+    assert 'NODE.PARAM=VALUE' in capsys.readouterr().err
