@@ -138,8 +138,11 @@ class RclpySink:
         self._reliable = [n for n, r in routes.items() if r.qos.reliable]
         self._ack_timeout = Duration(seconds=1.0)
         # As fast as possible, a reliable keep-last writer would overwrite samples a slow
-        # reader has not acknowledged yet; waiting for the acks makes --fast lossless.
+        # reader has not acknowledged yet; waiting for the acks each half history (so at most
+        # depth/2 samples are in flight) makes --fast lossless and still pipelined.
         self._ack_each = cfg.fast
+        self._since_ack: dict[str, int] = {}
+        self._ack_every = {n: max(1, r.qos.depth // 2) for n, r in routes.items()}
         for name, route in routes.items():
             self.publishers[name] = node.create_publisher(
                 rclpy_type(route.msgtype), route.out_topic, qos_profile(route.qos))
@@ -162,7 +165,7 @@ class RclpySink:
         pub = self.publishers[topic]
         for rev in revs:
             if self._ack_each:
-                pub.wait_for_all_acked(self._ack_timeout)
+                self._pace(topic)
             stamp = int(rev.stamp_ns)
             header = self._Header(frame_id=self._cfg.frame_id,
                                   stamp=self._Time(sec=stamp // 1_000_000_000,
@@ -177,9 +180,16 @@ class RclpySink:
                                              self._decoder(route.bag_topic).push(data))
         pub = self.publishers[route.bag_topic]
         if self._ack_each and route.qos.reliable:
-            pub.wait_for_all_acked(self._ack_timeout)
+            self._pace(route.bag_topic)
         pub.publish(data)
         return 1
+
+    def _pace(self, topic: str) -> None:
+        n = self._since_ack.get(topic, 0) + 1
+        if n >= self._ack_every[topic]:
+            self.publishers[topic].wait_for_all_acked(self._ack_timeout)
+            n = 0
+        self._since_ack[topic] = n
 
     def publish_clock(self, bag_ns: int) -> None:
         """Publish bag time on /clock."""
