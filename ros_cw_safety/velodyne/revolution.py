@@ -329,7 +329,12 @@ class RevolutionAssembler:
         self._cur_packets = self._cur_lost = self._cur_late = self._cur_malformed = 0
         if not chunks:
             return None
-        pts = np.concatenate([c[0] for c in chunks]) if len(chunks) > 1 else chunks[0][0].copy()
+        # np.concatenate packs structured dtypes (drops POINT_DTYPE's padding): fill in place.
+        pts = np.empty(sum(c[0].size for c in chunks), dtype=POINT_DTYPE)
+        pos = 0
+        for chunk, _ in chunks:
+            pts[pos:pos + chunk.size] = chunk
+            pos += chunk.size
         t_ns = np.concatenate([c[1] for c in chunks]) if len(chunks) > 1 else chunks[0][1]
         if t_ns.size > 1 and np.any(np.diff(t_ns) < 0):  # reordered packets: firing order
             order = np.argsort(t_ns, kind='stable')

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ros_cw_safety.points import POINT_DTYPE
 from ros_cw_safety.velodyne.clock import HOUR_US, SensorClock
 from ros_cw_safety.velodyne.revolution import RevolutionAssembler, RevolutionConfig
 from velodyne_test_packets import stream
@@ -36,6 +37,8 @@ def test_revolutions_are_cut_at_the_azimuth_wrap_with_full_coverage(batch) -> No
     assert az[0] < 0.3 and az[-1] > 359.7
     assert np.all(np.diff(full.points['time']) >= 0)
     assert full.rpm == pytest.approx(600.0, rel=0.01)
+    # many pushed chunks are joined without losing POINT_DTYPE's padding (itemsize 24)
+    assert all(r.points.dtype == POINT_DTYPE for r in revs)
 
 
 def test_cut_angle_moves_the_cut() -> None:
