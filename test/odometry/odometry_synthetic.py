@@ -46,8 +46,7 @@ class SyntheticSite:
     """Scene and scanner motion; ``sensor_pose(t)`` is 4x4 site <- sensor at time t (s)."""
 
     sensor_pose: Callable[[float], np.ndarray]
-    movers: list[Callable[[float], tuple[tuple[float, float, float], tuple[float, float, float]]]] \
-        = field(default_factory=list)
+    movers: list[Callable[[float], tuple[tuple, tuple]]] = field(default_factory=list)
     n_azimuth: int = 600
     noise_m: float = 0.01
     seed: int = 0
