@@ -22,6 +22,7 @@ from ros_cw_safety.errors import CwSafetyError
 # the graph's messages carry stamps of no simulated revolution.
 LAG_WARNING_S = 0.5
 UNMATCHED_WARNING = 0.02
+KEEP_UP = 0.95  # share of the sent revolutions that must come out of the extraction
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,7 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help='seconds of simulated time (default: the scenario\'s duration_s)')
     p.add_argument('--out', required=True, help='output folder (created)')
     p.add_argument('--fast', action='store_true',
-                   help='run the simulator faster than real time where the graph keeps up')
+                   help='send packets as fast as the simulator computes them (faster than '
+                        'real time; the report warns when the graph dropped revolutions)')
     p.add_argument('--graph', default=None,
                    help='bring-up file of the simulated graph (default: config/sim_graph.yaml)')
     p.add_argument('--set', action='append', default=[], metavar='NODE.PARAM=VALUE',
@@ -218,6 +220,14 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
                'with stamps of no simulated revolution): the driver re-anchors its clock, so '
                'those revolutions are scored as missed and latencies include the delay; rerun '
                'on a less loaded machine')
+        report['run']['warnings'] = [*report['run']['warnings'], msg]
+        log(f'eval: warning: {msg}')
+    active = sum(1 for r in truth.revolutions if r.get('lidar_active', True))
+    through = report['perf'].get('revolutions_out', {}).get(scorecard.T_CANDIDATES, 0)
+    if 'extraction' in recording.nodes and through < KEEP_UP * active:
+        msg = (f'the graph did not keep up: {active - through} of {active} revolutions never '
+               'came out of the extraction (dropped on the way); '
+               + ('run without --fast' if meta.get('fast', fast) else 'the machine is loaded'))
         report['run']['warnings'] = [*report['run']['warnings'], msg]
         log(f'eval: warning: {msg}')
     title = f'{scenario}: '

@@ -45,7 +45,8 @@ def plot_birdseye(truth: sc.Truth, rec: sc.Recording, path: str | Path,
     for oid, pts in paths.items():
         a = np.array(pts)
         ax.plot(a[:, 0], a[:, 1], '-', color='0.35', lw=2.5, alpha=0.5, zorder=1)
-        ax.annotate(f'{oid} ({names[oid]})', a[0], fontsize=8, color='0.2')
+        tag = oid if names[oid] == oid else f'{oid} ({names[oid]})'
+        ax.annotate(tag, a[0], fontsize=8, color='0.2')
         ax.plot(*a[-1], 'k>', ms=6, zorder=2)
     topic = sc.T_IDENTIFIED if rec.topic(sc.T_IDENTIFIED) else sc.T_TRACKS
     tracks: dict[int, list] = {}
