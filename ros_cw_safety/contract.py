@@ -34,6 +34,7 @@ TOPIC_IDENTIFIED = 'identified_tracks'  # DiagnosticArray, TRACK_KEYS + IDENTITY
 TOPIC_IDENTITY_MARKERS = 'identity/markers'  # MarkerArray
 TOPIC_ALERTS = 'alerts'  # DiagnosticArray, OVERALL_KEYS + AGENT_KEYS
 TOPIC_ACTIVITIES = 'activities'  # DiagnosticArray, ACTIVITY_KEYS
+TOPIC_ACTIVITY_MARKERS = 'activities/markers'  # MarkerArray (activity annotations as text)
 TOPIC_ZONES = 'zones'  # DiagnosticArray (latched), ZONE_KEYS
 TOPIC_ZONE_MARKERS = 'zones/markers'  # MarkerArray (latched)
 TOPIC_SIM_TRUTH = 'sim/truth'  # DiagnosticArray, TRUTH_KEYS (simulator only)
@@ -153,6 +154,7 @@ OVERALL_KEYS = (
     'faults',  # comma-separated stale inputs: points, odom, tracks, identities
     'n_agents',
     'revolution_stamp_ns',  # stamp of the revolution this decision describes
+    'machine_state',  # operated | stopped (the machine modifier)
 )
 AGENT_KEYS = (  # status name 'agent/<track_id>'
     'track_id', 'worker_id', 'worker_name', 'identity',
@@ -160,6 +162,8 @@ AGENT_KEYS = (  # status name 'agent/<track_id>'
     'level',  # CLEAR | CAUTION | DANGER
     'distance_to_bucket_m', 'time_to_entry_s',
     'x_m', 'y_m',  # odom
+    'status',  # moving | stopping | sitting (from the track)
+    'lost',  # true while the track is gone and its level is held (alert.lost_hold_s)
 )
 
 # --- zones (latched DiagnosticArray; status name 'zone/<name>') ---------------------------
