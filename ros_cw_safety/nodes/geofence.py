@@ -156,7 +156,7 @@ class GeofenceNode(Node):
         self.published = 0
         self._pub_alerts = self.create_publisher(DiagnosticArray, c.TOPIC_ALERTS, RELIABLE_QOS)
         self._pub_act = self.create_publisher(DiagnosticArray, c.TOPIC_ACTIVITIES, RELIABLE_QOS)
-        self._pub_act_markers = self.create_publisher(MarkerArray, 'activities/markers',
+        self._pub_act_markers = self.create_publisher(MarkerArray, c.TOPIC_ACTIVITY_MARKERS,
                                                       RELIABLE_QOS)
         self._pub_zones = self.create_publisher(DiagnosticArray, c.TOPIC_ZONES, LATCHED_QOS)
         self._pub_zone_markers = self.create_publisher(MarkerArray, c.TOPIC_ZONE_MARKERS,

@@ -61,6 +61,9 @@ def test_alerts_go_from_fault_to_clear_to_danger_and_fault_when_points_stop(
         wait_until(lambda: alerts and _overall(alerts[-1])['level'] == 'CLEAR', 10.0, 'CLEAR')
         last = alerts[-1]
         assert _agents(last)[1]['level'] == 'CLEAR'
+        assert set(_overall(last)) == set(c.OVERALL_KEYS)
+        assert set(_agents(last)[1]) == set(c.AGENT_KEYS)
+        assert [s.name for s in last.status] == [c.OVERALL_STATUS_NAME, 'agent/1']
         assert float(_overall(last)['revolution_stamp_ns']) > 0
         # Zones: latched, with the configured fence and the derived motion area as WKT.
         wait_until(lambda: any(len(z.status) == 2 for z in zones), 10.0,
@@ -133,11 +136,14 @@ def test_identities_name_agents_and_a_dead_identity_node_still_alerts(
     feed.start()
     try:
         def named():
-            return alerts and _agents(alerts[-1]).get(4, {}).get('worker_name') == 'Tanaka'
+            for arr in reversed(list(alerts)[-5:]):
+                agent = _agents(arr).get(4, {})
+                if agent.get('worker_name') == 'Tanaka' and _overall(arr)['level'] == 'DANGER':
+                    return arr
+            return None
 
-        wait_until(named, 10.0, 'the agent named')
-        assert _agents(alerts[-1])[4]['identity'] == 'MATCHED'
-        assert _overall(alerts[-1])['level'] == 'DANGER'
+        arr = wait_until(named, 10.0, 'the agent named, in DANGER')
+        assert _agents(arr)[4]['identity'] == 'MATCHED'
         feed.send['identified'] = False  # the identity node dies
 
         def still_protected():
