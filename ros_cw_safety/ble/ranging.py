@@ -122,7 +122,7 @@ class BeaconRanger:
         self._smoothers: dict[str, RssiSmoother] = {}
 
     def tx_power(self, calibrated_dbm: float | None, measured_dbm: int | None) -> float:
-        """TxPower for ranging: registry calibration, else measured power if enabled, else default."""
+        """TxPower: registry calibration, else measured power (if enabled), else the default."""
         if calibrated_dbm is not None:
             return float(calibrated_dbm)
         if self.cfg.use_measured_power and measured_dbm is not None and measured_dbm < 0:
