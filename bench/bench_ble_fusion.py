@@ -9,7 +9,6 @@ import argparse
 import time
 
 import numpy as np
-
 from ros_cw_safety.fusion import synthetic as syn
 
 

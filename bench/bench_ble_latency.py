@@ -47,8 +47,9 @@ def main() -> int:
         procs = [start_fake(bus, port, env, tmp_path)]
         probe = RosProbe(dom)
         msgs = probe.subscribe(contract.TOPIC_SIGHTINGS, DiagnosticArray)
-        procs.append(NodeProcess.node('ble_scanner', dict(env, DBUS_SYSTEM_BUS_ADDRESS=bus.address),
-                                      tmp_path, parameters={'scanner.scanning_mode': args.mode}))
+        scan_env = dict(env, DBUS_SYSTEM_BUS_ADDRESS=bus.address)
+        procs.append(NodeProcess.node('ble_scanner', scan_env, tmp_path,
+                                      parameters={'scanner.scanning_mode': args.mode}))
         beacons = Beacons(port)
         try:
             wait_until(lambda: (beacons.send(1, -70), len(msgs) > 0)[1], 20.0, 'first sighting')
