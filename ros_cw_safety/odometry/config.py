@@ -54,8 +54,8 @@ class OdometryConfig:
         'Covariance std multiplier of a degenerate or reset revolution.', min=1.0))
     exclude_movers: bool = field(default=False, metadata=meta(
         'Remove tracked movers (workers, bucket, vehicles) from the registration input; off: '
-        'KISS-ICP\'s adaptive threshold and robust kernel alone reject them (measured better, '
-        'see bench/bench_odometry.py).'))
+        'KISS-ICP\'s adaptive threshold and robust kernel alone reject them (compare with '
+        'bench/bench_odometry.py --scene truck).'))
     mover_margin_m: float = field(default=0.3, metadata=meta(
         'Radius added around a tracked mover\'s footprint when excluding it, m.', min=0.0))
 
