@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 from ros_cw_safety.bag.reader import VELODYNE_SCAN, make_typestore
-from ros_cw_safety.points import POINT_DTYPE
 
 # The end-of-bag remainder is published only when it is nearly a whole turn.
 MIN_TAIL_COVERAGE_DEG = 300.0
@@ -54,7 +53,7 @@ class ScanToRevolutions:
         stamps = np.array([int(p.stamp.sec) * 1_000_000_000 + int(p.stamp.nanosec)
                            for p in packets], np.int64)
         self.packets += len(packets)
-        return [_with_point_dtype(r) for r in self._assembler.push(payloads, stamps)]
+        return self._assembler.push(payloads, stamps)
 
     def flush(self) -> list[Any]:
         """The revolution still being assembled (end of the bag)."""
@@ -64,22 +63,10 @@ class ScanToRevolutions:
         if rest.azimuth_coverage_deg < MIN_TAIL_COVERAGE_DEG:
             self.dropped_tail_points += rest.n_points
             return []
-        return [_with_point_dtype(rest)]
+        return [rest]
 
     @property
     def stats(self) -> Any:
         """The assembler's running totals (packets, malformed, lost, revolutions)."""
         return self._assembler.stats
 
-
-def _with_point_dtype(rev: Any) -> Any:
-    """The revolution with its points in exactly POINT_DTYPE (24-byte points, padding kept)."""
-    pts = rev.points
-    if pts.dtype != POINT_DTYPE:
-        # Some assembler paths give the packed (23-byte) equivalent; the contract is the padded
-        # layout, so copy field by field (vectorised).
-        out = np.empty(pts.shape[0], POINT_DTYPE)
-        for name in POINT_DTYPE.names:
-            out[name] = pts[name]
-        rev.points = out
-    return rev
