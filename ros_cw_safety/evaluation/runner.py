@@ -249,6 +249,11 @@ def scenario_parameters(scenario: str) -> dict[str, dict[str, Any]]:
     c, s_ = math.cos(syaw), math.sin(syaw)
     out['identity_fusion'] = {'antenna_x_m': round(c * rx + s_ * ry, 3),
                               'antenna_y_m': round(-s_ * rx + c * ry, 3)}
+    # A site-specific zones file shipped for this scenario (e.g. the elevator hall's doors,
+    # buttons and chairs) replaces the default construction-site zones.
+    zones = config_dir() / f'zones_{scn.name}.yaml'
+    if zones.is_file():
+        out['geofence'] = {'zones_file': zones.name}
     m = state.machine
     if m is not None and scn.machine is not None:
         reach = float(scn.machine.reach_m)
@@ -259,9 +264,9 @@ def scenario_parameters(scenario: str) -> dict[str, dict[str, Any]]:
         off_x = math.cos(h) * dx + math.sin(h) * dy
         off_y = -math.sin(h) * dx + math.cos(h) * dy
         yaw_off = math.remainder(syaw - h, 2 * math.pi)
-        out['geofence'] = {'machine': {
+        out.setdefault('geofence', {})['machine'] = {
             'sensor_offset_x_m': round(off_x, 3), 'sensor_offset_y_m': round(off_y, 3),
-            'sensor_yaw_offset_rad': round(yaw_off, 4), 'max_reach_m': round(reach, 3)}}
+            'sensor_yaw_offset_rad': round(yaw_off, 4), 'max_reach_m': round(reach, 3)}
         if on_machine:
             arm_az = math.degrees(-yaw_off)
             dist = math.hypot(off_x, off_y)

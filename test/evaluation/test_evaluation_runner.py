@@ -127,3 +127,9 @@ def test_the_bringup_file_wins_over_scenario_parameters(tmp_path) -> None:
                                                              'seed_band_m': 0.2}}})
     ground = plan.bringup['nodes']['extraction']['ros__parameters']['ground']
     assert ground == {'sensor_height_m': 2.5, 'seed_band_m': 0.2}
+
+
+def test_a_scenario_with_its_own_zones_file_gets_it() -> None:
+    assert runner.scenario_parameters('elevator_hall')['geofence']['zones_file'] == \
+        'zones_elevator_hall.yaml'
+    assert 'zones_file' not in runner.scenario_parameters('fixed_site')['geofence']
