@@ -63,6 +63,7 @@ def plot_birdseye(truth: sc.Truth, rec: sc.Recording, path: str | Path,
         ax.scatter(a[:, 0], a[:, 1], s=4, color=cmap(k % 20), zorder=3)
         ax.annotate(f'#{tid} {label.get(tid, "")}'.strip(), a[-1], fontsize=8,
                     color=cmap(k % 20), zorder=4)
+    _draw_zones(ax, truth, rec, gt)
     o = sc.site_to_odom(np.array([[gt.origin_pose.get('x', 0.0), gt.origin_pose.get('y', 0.0),
                                    gt.origin_pose.get('z', 0.0)]]), gt.origin_pose)[0]
     ax.plot(o[0], o[1], 'b^', ms=10, label='sensor (first revolution)')
@@ -79,6 +80,40 @@ def plot_birdseye(truth: sc.Truth, rec: sc.Recording, path: str | Path,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+_ZONE_COLOUR = {'outdoor': 'tab:green', 'semi_outdoor': 'tab:red',
+                'semi_underground': 'tab:brown', 'underground': 'tab:purple'}
+
+
+def _draw_zones(ax: Any, truth: sc.Truth, rec: sc.Recording, gt: sc._GroundTruth) -> None:
+    """The geofence's last published zones (odom) and the true motion area at the start."""
+    from shapely import wkt
+    from shapely.errors import ShapelyError
+
+    last = next((m for m in reversed(rec.topic('zones')) if m.items), None)
+    for d in (last.items if last else []):
+        try:
+            geom = wkt.loads(str(d.get('wkt', '')))
+        except (ShapelyError, ValueError):
+            continue
+        for poly in getattr(geom, 'geoms', [geom]):
+            if poly.geom_type != 'Polygon':
+                continue
+            x, y = poly.exterior.xy
+            colour = _ZONE_COLOUR.get(str(d.get('category')), '0.5')
+            ax.fill(x, y, color=colour, alpha=0.08, zorder=0)
+            ax.plot(x, y, '-', color=colour, lw=1, alpha=0.6, zorder=0)
+            ax.annotate(str(d.get('name', '')), (x[0], y[0]), fontsize=7, color=colour)
+    m = truth.revolutions[0].get('machine')
+    if m and m.get('motion_area_radius_m'):
+        c = m.get('swing_center', m)
+        a = np.linspace(0, 2 * np.pi, 90)
+        r = float(m['motion_area_radius_m'])
+        ring = np.c_[c['x'] + r * np.cos(a), c['y'] + r * np.sin(a), np.zeros_like(a)]
+        p = sc.site_to_odom(ring, gt.origin_pose)
+        ax.plot(p[:, 0], p[:, 1], '--', color='tab:red', lw=1, alpha=0.7,
+                label='true motion area (start)')
 
 
 def plot_alert_timeline(truth: sc.Truth, rec: sc.Recording, path: str | Path,

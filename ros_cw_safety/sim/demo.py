@@ -32,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     print(f'cw-safety demo: {args.scenario}, {args.duration:g} s of simulated time through the '
-          f'whole graph (real rate; about {args.duration + 30:.0f} s) ...', flush=True)
+          f'whole graph at the sensor\'s real rate (about {args.duration + 30:.0f} s, plus about '
+          'a minute for the detection-zone map the first time) ...', flush=True)
     t0 = time.monotonic()
     report = evaluate(args.scenario, out, duration_s=args.duration,
                       detection_zone=not args.no_detection_zone,
