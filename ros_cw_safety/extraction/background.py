@@ -9,6 +9,13 @@ voxels are static does not move (a parked truck, cones, a spoil heap).
 
 Workers and the bucket are never written into the map: a worker who stands still for minutes
 remains a moving object (an agent), and the static map cannot swallow him.
+
+Weak worker candidates (low, or on one ring only: a cone, a rope between posts, a crouching
+person) are written into it, and one that has stood still for ``static_after_s`` becomes
+static, unless a confident worker (upright, on several rings) stood on that ground within
+``agent_memory_s``: the map keeps, per ground column, when an agent was last there. So a cone
+or a rope is static after a few seconds, but a person who walked in and crouched to work stays
+a worker however long he stays down.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ class StaticMap:
         n = self._nxy * self._nxy * self._nz
         self._score = np.zeros(n, dtype=np.float32)
         self._last_s = np.zeros(n, dtype=np.float32)
+        self._agent_s = np.full(self._nxy * self._nxy, -np.inf, dtype=np.float32)
         self._t0_ns: int | None = None
         self._prev_ns: int | None = None
         tau = cfg.time_constant_s
@@ -37,6 +45,7 @@ class StaticMap:
         """Forget everything (a new site, or the odometry was reset)."""
         self._score[:] = 0.0
         self._last_s[:] = 0.0
+        self._agent_s[:] = -np.inf
         self._t0_ns = self._prev_ns = None
 
     def _index(self, xyz_odom: np.ndarray) -> np.ndarray:
@@ -49,6 +58,38 @@ class StaticMap:
         inside = ((ix >= 0) & (ix < self._nxy) & (iy >= 0) & (iy < self._nxy)
                   & (iz >= 0) & (iz < self._nz))
         return np.where(inside, (ix * self._nxy + iy) * self._nz + iz, -1)
+
+    def _column(self, xyz_odom: np.ndarray) -> np.ndarray:
+        v = self.cfg.voxel_size_m
+        half = self._nxy // 2
+        ix = np.floor(xyz_odom[:, 0] / v).astype(np.int64) + half
+        iy = np.floor(xyz_odom[:, 1] / v).astype(np.int64) + half
+        inside = (ix >= 0) & (ix < self._nxy) & (iy >= 0) & (iy < self._nxy)
+        return np.where(inside, ix * self._nxy + iy, -1)
+
+    def mark_agents(self, xyz_odom: np.ndarray, stamp_ns: int) -> None:
+        """Remember that confident workers (points (N, 3) in odom) stand here now."""
+        col = self._column(xyz_odom)
+        col = col[col >= 0]
+        if col.size == 0:
+            return
+        # The columns around too: a person's footprint shifts as he crouches or turns.
+        n = self._nxy
+        ix, iy = col // n, col % n
+        now = self._now_s(stamp_ns)
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                jx, jy = ix + dx, iy + dy
+                ok = (jx >= 0) & (jx < n) & (jy >= 0) & (jy < n)
+                self._agent_s[jx[ok] * n + jy[ok]] = now
+
+    def agent_recent(self, xyz_odom: np.ndarray, stamp_ns: int) -> np.ndarray:
+        """Per point (N,) bool: a confident worker stood on its column within agent_memory_s."""
+        col = self._column(xyz_odom)
+        out = np.zeros(col.shape[0], dtype=bool)
+        ok = col >= 0
+        out[ok] = self._now_s(stamp_ns) - self._agent_s[col[ok]] <= self.cfg.agent_memory_s
+        return out
 
     def _now_s(self, stamp_ns: int) -> float:
         if self._t0_ns is None:

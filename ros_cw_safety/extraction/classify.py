@@ -26,7 +26,8 @@ _ELEVATIONS_RAD = np.radians(np.arange(-15.0, 16.0, 2.0))
 
 def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
                cl: Clusters, keep: np.ndarray, ground_at_centroid: 'GroundLookup',
-               voxel_size_m: float) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+               voxel_size_m: float, ring: np.ndarray | None = None,
+               column_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """
     Candidate table (K,) CANDIDATE_DTYPE of the clusters flagged in ``keep`` (n_clusters,).
 
@@ -34,14 +35,22 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     major plane; ``ground_at_centroid(x, y)`` gives the local ground (major-plane height) and
     its sensor-frame z at positions. Ids are 0..K-1 by increasing range; class UNKNOWN.
     Returns (table, cluster of each row, extras: ``bottom_m`` lowest point above ground,
-    ``width_m`` extent across the line of sight).
+    ``width_m`` extent across the line of sight, ``rings`` rings that hit it, ``ring_width_m``
+    median over those rings of each ring's extent across the line of sight (a post with a
+    rope tied to it is one wide ring over narrow ones; a person is wide on every ring)).
+    ``ring`` (N,) the points' rings; ``column_rad`` the azimuth of one range-image column
+    (added to the spans: n points in a row cover n columns, not n - 1).
     """
     k = cl.n_clusters
     lab = cl.label
     pts = xyz[cl.point_index].astype(np.float64)
     cnt = np.bincount(lab, minlength=k)
     safe = np.maximum(cnt, 1)
-    order = np.argsort(lab, kind='stable')
+    rings_of = ring[cl.point_index].astype(np.int64) if ring is not None else \
+        np.zeros(lab.shape[0], np.int64)
+    # One sort by (cluster, ring) groups both the clusters and their rings.
+    key = lab.astype(np.int64) * 16 + rings_of
+    order = np.argsort(key, kind='stable')
     starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
     nonempty = cnt > 0
     st = starts[nonempty]
@@ -63,7 +72,24 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     rel = (az - cen_az[lab[order]] + np.pi) % (2 * np.pi) - np.pi
     span = np.zeros(k)
     span[nonempty] = np.maximum.reduceat(rel, st) - np.minimum.reduceat(rel, st)
-    width = span * np.hypot(cen[:, 0], cen[:, 1])
+    cen_r = np.hypot(cen[:, 0], cen[:, 1])
+    width = (span + column_rad) * cen_r
+    # Per (cluster, ring): extent across the line of sight; per cluster the median of those.
+    ks = key[order]
+    if ks.size:
+        gst = np.concatenate([[0], np.flatnonzero(ks[1:] != ks[:-1]) + 1])
+        gcl = ks[gst] // 16
+        gext = (np.maximum.reduceat(rel, gst) - np.minimum.reduceat(rel, gst) + column_rad) \
+            * cen_r[gcl]
+        n_rings = np.bincount(gcl, minlength=k)
+        o3 = np.lexsort((gext, gcl))
+        first = np.concatenate([[0], np.cumsum(n_rings)[:-1]])
+        ring_width = np.where(n_rings > 0,
+                              gext[o3][np.minimum(first + (n_rings - 1) // 2,
+                                                  max(gext.size - 1, 0))], 0.0)
+    else:
+        n_rings = np.zeros(k, np.int64)
+        ring_width = np.zeros(k)
     sel = np.flatnonzero(keep & nonempty)
     rng = np.hypot(cen[sel, 0], cen[sel, 1])
     sel = sel[np.argsort(rng, kind='stable')]
@@ -81,7 +107,8 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     out['range_m'] = np.hypot(cen[sel, 0], cen[sel, 1])
     out['volume_m3'] = vox[sel] * voxel_size_m ** 3
     out['n_points'] = cnt[sel]
-    return out, sel, {'bottom_m': bottom[sel], 'width_m': width[sel]}
+    return out, sel, {'bottom_m': bottom[sel], 'width_m': width[sel], 'rings': n_rings[sel],
+                      'ring_width_m': ring_width[sel]}
 
 
 class GroundLookup:
@@ -99,8 +126,17 @@ class GroundLookup:
         return g, z
 
 
+def expected_person_rings(range_m: np.ndarray, sensor_height_m: np.ndarray | float
+                          ) -> np.ndarray:
+    """Lasers whose beam passes between the ground and a standing person's head at a range."""
+    r = np.maximum(np.asarray(range_m, dtype=np.float64), 0.5)
+    hs = np.broadcast_to(np.asarray(sensor_height_m, dtype=np.float64), r.shape)
+    z = hs[:, None] + r[:, None] * np.tan(_ELEVATIONS_RAD)[None, :]
+    return np.count_nonzero((z >= 0.0) & (z <= _PERSON_HEIGHT_M), axis=1)
+
+
 def expected_person_points(range_m: np.ndarray, azimuth_resolution_deg: float,
-                           sensor_height_m: float) -> np.ndarray:
+                           sensor_height_m: np.ndarray | float) -> np.ndarray:
     """
     Points a standing person returns at a horizontal range (one return per laser).
 
@@ -109,9 +145,13 @@ def expected_person_points(range_m: np.ndarray, azimuth_resolution_deg: float,
     """
     r = np.maximum(np.asarray(range_m, dtype=np.float64), 0.5)
     cols = _PERSON_WIDTH_M / (r * np.radians(azimuth_resolution_deg))
-    z = sensor_height_m + r[:, None] * np.tan(_ELEVATIONS_RAD)[None, :]
-    rings = np.count_nonzero((z >= 0.0) & (z <= _PERSON_HEIGHT_M), axis=1)
-    return cols * np.maximum(rings, 1)
+    return cols * np.maximum(expected_person_rings(r, sensor_height_m), 1)
+
+
+def lowest_beam_height(range_m: np.ndarray, sensor_height_m: np.ndarray | float) -> np.ndarray:
+    """Height above the ground of the lowest laser at a horizontal range (0 where it lands)."""
+    r = np.asarray(range_m, dtype=np.float64)
+    return np.maximum(sensor_height_m + r * np.tan(_ELEVATIONS_RAD[0]), 0.0)
 
 
 def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConfig,
@@ -125,13 +165,23 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     long_side = np.maximum(sx, sy)
     h = cands['height_m']
     rng = cands['range_m']
+    # The sensor's height over the candidate's own ground (a pit, a slope) sets what of a
+    # person it can see: near the machine the lowest laser passes over the legs.
+    hs = np.maximum(-cands['ground_z'].astype(np.float64), 0.1)
     dense = cands['n_points'] >= cfg.worker_min_density * expected_person_points(
-        rng, azimuth_resolution_deg, sensor_height_m)
+        rng, azimuth_resolution_deg, hs)
+    # Lowest point: near the ground, or near the lowest laser where that passes above it.
+    bottom_ok = extras['bottom_m'] <= np.maximum(cfg.worker_max_bottom_m,
+                                                 lowest_beam_height(rng, hs) + 0.3)
+    # A person hit by several lasers shows on more than one of them (a lone ring segment at
+    # head height in the open is a rope, a truck's edge or a roof line).
+    rings_ok = (extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4)
     worker = ((h >= cfg.worker_min_height_m) & (h <= cfg.worker_max_height_m)
               & (long_side <= cfg.worker_max_footprint_m)
               & (extras['width_m'] >= cfg.worker_min_width_m)
+              & (extras['ring_width_m'] >= cfg.worker_min_ring_width_m)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
-              & (extras['bottom_m'] <= cfg.worker_max_bottom_m) & dense)
+              & bottom_ok & rings_ok & dense)
     vehicle = (long_side >= cfg.vehicle_min_length_m) & (h >= cfg.vehicle_min_height_m)
     cls = np.full(cands.size, contract.CLASS_OTHER, dtype=np.uint8)
     cls[vehicle] = contract.CLASS_VEHICLE
@@ -140,8 +190,10 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     if machine.on_machine:
         az = np.degrees(np.arctan2(cands['y'], cands['x']))
         off = (az - machine.arm_azimuth_deg + 180.0) % 360.0 - 180.0
+        # A person in the arm's sector is never taken for the bucket (the bucket below the
+        # lowest laser, or behind the arm, leaves the person the closest candidate there).
         inside = ((np.abs(off) <= machine.arm_half_width_deg) & (rng >= machine.reach_min_m)
-                  & (rng <= machine.reach_max_m))
+                  & (rng <= machine.reach_max_m) & ~worker)
         if np.any(inside):
             # Candidates are sorted by range: the first inside the reach is the closest.
             cls[np.flatnonzero(inside)[0]] = contract.CLASS_BUCKET

@@ -79,12 +79,16 @@ class GroundConfig:
         default=1.0, metadata=meta('Points more than this below local ground are noise.',
                                    min=0.1, max=20.0))
     seed_height_m: float = field(
-        default=0.35, metadata=meta('Cells no higher than this above the major plane seed '
+        default=0.2, metadata=meta('Cells no higher than this above the major plane seed '
                                     'the ground (pits below it are ground).', min=0.02,
                                     max=5.0))
     max_slope_deg: float = field(
         default=30.0, metadata=meta('Steepest ground slope (cell plane and between cells).',
                                     min=1.0, max=80.0))
+    join_slope_deg: float = field(
+        default=10.0, metadata=meta('Largest unexplained slope between the centroids of '
+                                    'adjacent ground cells (beyond their own planes).',
+                                    min=0.0, max=80.0))
     step_m: float = field(
         default=0.25, metadata=meta('Height step allowed between adjacent ground cells.',
                                     min=0.0, max=2.0))
@@ -153,11 +157,15 @@ class ClassifyConfig:
         default=2.4, metadata=meta('Tallest worker (with helmet, arm raised).', min=0.5,
                                    max=4.0))
     worker_max_footprint_m: float = field(
-        default=1.5, metadata=meta('Largest horizontal box side of a worker.', min=0.2,
+        default=1.0, metadata=meta('Largest horizontal box side of a worker.', min=0.2,
                                    max=5.0))
     worker_min_width_m: float = field(
         default=0.18, metadata=meta('Narrowest worker across the line of sight (thinner is '
                                     'a post).', min=0.0, max=2.0))
+    worker_min_ring_width_m: float = field(
+        default=0.10, metadata=meta('Narrowest worker on the median ring across the line of '
+                                    'sight (a post with a rope tied to it is narrower).',
+                                    min=0.0, max=2.0))
     worker_max_volume_m3: float = field(
         default=2.5, metadata=meta('Largest occupied-voxel volume of a worker.', min=0.01,
                                    max=50.0))
@@ -168,6 +176,10 @@ class ClassifyConfig:
     worker_min_density: float = field(
         default=0.15, metadata=meta('Fewest points, as a fraction of those a standing person '
                                     'returns at that range.', min=0.0, max=1.0))
+    confident_height_m: float = field(
+        default=1.2, metadata=meta('A worker at least this tall (on two rings or more) is '
+                                   'a confident one: never made static; lower ones (a cone '
+                                   'or a crouching person) are weak.', min=0.1, max=3.0))
     vehicle_min_length_m: float = field(
         default=2.5, metadata=meta('Shortest longest-side of a vehicle.', min=0.5, max=30.0))
     vehicle_min_height_m: float = field(
@@ -230,6 +242,10 @@ class BackgroundConfig:
     static_after_s: float = field(
         default=5.0, metadata=meta('Occupied this long (continuously) makes a voxel static.',
                                    min=0.1, max=3600.0))
+    agent_memory_s: float = field(
+        default=300.0, metadata=meta('A weak worker candidate (low, or on one ring) where a '
+                                     'confident worker stood within this long never '
+                                     'becomes static.', min=0.0, max=86400.0))
     static_fraction: float = field(
         default=0.6, metadata=meta('A candidate is static when this fraction of its voxels '
                                    'is.', min=0.05, max=1.0))

@@ -9,7 +9,8 @@ Ground: the papers' major horizontal plane (robust fit) and local ground that fo
    truck side), not on the ground, unless it is the foot of that segment on flat ground.
 3. Local ground: concentric polar cells (as Patchwork++'s zones); in each cell a plane is fitted
    to the lowest points (seeds) and refitted on its inliers. Flat cells are joined to their
-   neighbours when the height change is a walkable slope or step; a joined group is ground
+   neighbours when the height change (beyond what the cells' own slopes predict) is a small
+   step or a gentle change of slope; a joined group is ground
    when it contains a cell at or below the major plane (pits are ground; object tops are
    not, because nothing links them to the ground but a steep side).
 4. A point is ground when it lies within ``ground_threshold_m`` of its cell's plane (or of an
@@ -161,6 +162,7 @@ class GroundEstimator:
         self._rng = np.random.default_rng(seed)
         self._tan_slope = float(np.tan(np.radians(cfg.max_slope_deg)))
         self._tan_vertical = float(np.tan(np.radians(cfg.vertical_angle_deg)))
+        self._tan_join = float(np.tan(np.radians(cfg.join_slope_deg)))
 
     @property
     def plane(self) -> Plane:
@@ -281,13 +283,23 @@ class GroundEstimator:
         cnt, mx, my, mz, a, b, rms = _cell_planes(c[seed], xv[seed], yv[seed], hv[seed], nc,
                                                   cfg.slope_regularisation)
         mx, my, mz, a, b = (v.astype(np.float32) for v in (mx, my, mz, a, b))
-        flat = (cnt >= 2) & (np.hypot(a, b) <= self._tan_slope) & (rms <= cfg.max_cell_rms_m)
+        flat = (cnt >= 3) & (np.hypot(a, b) <= self._tan_slope) & (rms <= cfg.max_cell_rms_m)
         seed_cell = flat & (mz <= cfg.seed_height_m)
         # Join flat neighbours whose heights differ by a walkable slope or step.
+        # The height change is judged against the cells' own planes (mean gradient times the
+        # offset): a slope the cells measure is followed, but a single-ring cell (no radial
+        # gradient) on a person's or a truck's side, level with nothing, is not joined to the
+        # ground half a metre below it just because their centroids are a metre apart.
         pa, pb = grid.pairs
-        dist = np.hypot(mx[pa] - mx[pb], my[pa] - my[pb])
-        join = flat[pa] & flat[pb] & (np.abs(mz[pa] - mz[pb])
-                                       <= cfg.step_m + self._tan_slope * dist)
+        ddx, ddy = mx[pb] - mx[pa], my[pb] - my[pa]
+        dist = np.hypot(ddx, ddy)
+        # Both cells must measure a slope for it to be followed (the smaller of the two
+        # predictions, nothing when they disagree): a crouching person's back is a tilted,
+        # smooth patch, but the ground beside it is level.
+        pa_, pb_ = a[pa] * ddx + b[pa] * ddy, a[pb] * ddx + b[pb] * ddy
+        pred = np.where(pa_ * pb_ > 0, np.sign(pa_) * np.minimum(np.abs(pa_), np.abs(pb_)), 0.0)
+        join = flat[pa] & flat[pb] & (np.abs(mz[pb] - mz[pa] - pred)
+                                       <= cfg.step_m + self._tan_join * dist)
         g = coo_matrix((np.ones(int(join.sum()), dtype=np.int8), (pa[join], pb[join])),
                        shape=(nc, nc))
         _, comp = connected_components(g, directed=False)

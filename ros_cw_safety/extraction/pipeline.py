@@ -75,6 +75,7 @@ class Extractor:
         self.static_map = StaticMap(self.cfg.background) \
             if self.cfg.background.mode != 'off' else None
         self._scene = 0
+        self._rings = np.zeros(0, np.int64)
 
     def reset(self) -> None:
         """Forget the previous plane and the static map."""
@@ -113,7 +114,9 @@ class Extractor:
         keep = (counts >= ccfg.min_points) & (counts <= ccfg.max_points)
         lookup = GroundLookup(gr.cell_ground_m, self.ground.grid, gr.plane.normal, gr.plane.d)
         cands, sel, extras = candidates(xyz, gr.above_ground_m, gr.height_m, cl, keep, lookup,
-                                        ccfg.voxel_size_m)
+                                        ccfg.voxel_size_m, points['ring'],
+                                        np.radians(cfg.range_image.azimuth_resolution_deg))
+        self._rings = extras['rings']
         classify(cands, extras, cfg.classify, cfg.machine,
                  cfg.range_image.azimuth_resolution_deg, max(gr.plane.d, 0.0))
         # Cluster label -> candidate id (-1: too small or too large).
@@ -151,15 +154,26 @@ class Extractor:
         frac = np.bincount(cid[has], static_pt, cands.size) / np.maximum(
             np.bincount(cid[has], minlength=cands.size), 1)
         cls = cands['object_class']
-        agent = (cls == contract.CLASS_WORKER) | (cls == contract.CLASS_BUCKET)
-        static = (frac >= self.cfg.background.static_fraction) & ~agent
+        worker = cls == contract.CLASS_WORKER
+        # Weak workers: low (a cone's height) or one ring (a rope); see background.py.
+        weak = worker & ((cands['height_m'] < self.cfg.classify.confident_height_m)
+                         | (self._rings < 2))
+        confident = (worker & ~weak) | (cls == contract.CLASS_BUCKET)
+        recent = np.bincount(cid[has], smap.agent_recent(pts[has], stamp_ns),
+                             cands.size) > 0
+        static = (frac >= self.cfg.background.static_fraction) & ~confident \
+            & ~(weak & recent)
         cands['moving'] = np.where(static, 0, 1).astype(np.uint8)
-        lift = static & ((cls == contract.CLASS_OTHER) | (cls == contract.CLASS_UNKNOWN))
+        lift = static & ((cls == contract.CLASS_OTHER) | (cls == contract.CLASS_UNKNOWN)
+                         | weak)
         cls[lift] = contract.CLASS_STATIC
-        # Learn from everything that is not an agent (workers never enter the map).
+        # Learn from everything but confident agents (they never enter the map).
         learn = np.ones(pts.shape[0], dtype=bool)
-        learn[has] = ~agent[cid[has]]
+        learn[has] = ~confident[cid[has]]
         smap.update(pts[learn], stamp_ns)
+        agent_pts = np.zeros(pts.shape[0], dtype=bool)
+        agent_pts[has] = (worker & ~weak)[cid[has]]
+        smap.mark_agents(pts[agent_pts], stamp_ns)
         return True
 
     def _labels(self, n: int, ri: RangeImage, gr: GroundResult, select: np.ndarray, cl,
