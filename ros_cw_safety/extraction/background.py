@@ -21,7 +21,6 @@ a worker however long he stays down.
 from __future__ import annotations
 
 import numpy as np
-
 from ros_cw_safety.extraction.config import BackgroundConfig
 
 

@@ -14,7 +14,6 @@ Candidates from clusters, and their class by geometric constraints (papers' step
 from __future__ import annotations
 
 import numpy as np
-
 from ros_cw_safety import contract
 from ros_cw_safety.extraction.clustering import Clusters
 from ros_cw_safety.extraction.config import ClassifyConfig, MachineConfig
@@ -25,7 +24,7 @@ _ELEVATIONS_RAD = np.radians(np.arange(-15.0, 16.0, 2.0))
 
 
 def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
-               cl: Clusters, keep: np.ndarray, ground_at_centroid: 'GroundLookup',
+               cl: Clusters, keep: np.ndarray, ground_at_centroid: GroundLookup,
                voxel_size_m: float, ring: np.ndarray | None = None,
                column_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
     """

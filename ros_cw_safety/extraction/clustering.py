@@ -15,11 +15,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ros_cw_safety.extraction.config import ClusteringConfig
+from ros_cw_safety.extraction.range_image import RangeImage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-
-from ros_cw_safety.extraction.config import ClusteringConfig
-from ros_cw_safety.extraction.range_image import RangeImage, neighbour
 
 _RING_SPACING_RAD = np.radians(2.0)
 # 13 of the 26 neighbour offsets: each undirected adjacency is found once.
@@ -70,19 +69,32 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     inverse = inverse.astype(np.int32).reshape(-1)
     nv = ukeys.shape[0]
     rows, cols = [], []
-    for off in _HALF_OFFSETS:
-        nk = ukeys + _offset_key(off)
-        pos = np.searchsorted(ukeys, nk)
-        np.minimum(pos, nv - 1, out=pos)
-        hit = np.flatnonzero(ukeys[pos] == nk)
-        if hit.size:
-            rows.append(hit)
-            cols.append(pos[hit])
+    # The 13 half-neighbourhood offsets: (0, 0, +1) is the next key when present; the other
+    # twelve are 4 columns x dz in (-1, 0, +1), and keys of one column are consecutive in the
+    # sorted order, so one searchsorted per column finds all three.
+    if nv > 1:
+        up = np.flatnonzero(ukeys[1:] == ukeys[:-1] + 1)
+        rows.append(up)
+        cols.append(up + 1)
+    for dx, dy in ((0, 1), (1, -1), (1, 0), (1, 1)):
+        base = ukeys + _offset_key(np.array((dx, dy, -1)))
+        pos = np.searchsorted(ukeys, base)
+        for j in range(3):
+            p = np.minimum(pos + j, nv - 1)
+            d = ukeys[p] - base
+            hit = np.flatnonzero((d >= 0) & (d <= 2) & (pos + j < nv))
+            if hit.size:
+                rows.append(hit)
+                cols.append(p[hit])
     if cfg.vertical_gap_factor > 0.0:
         # Range-image pass: the pixel one ring up in the same column.
         local = np.full(select.shape[0], -1, dtype=np.int32)
         local[idx] = np.arange(idx.size, dtype=np.int32)
-        up = neighbour(ri, +1)[idx]
+        # The pixel one ring up, for the selected points only.
+        rows_up = ri.row[idx].astype(np.int32) + 1
+        up = np.full(idx.size, -1, dtype=np.int32)
+        inside = rows_up < 16
+        up[inside] = ri.index[rows_up[inside], ri.col[idx[inside]]]
         ok = up >= 0
         up_local = np.where(ok, local[np.where(ok, up, 0)], -1)
         ok = up_local >= 0

@@ -25,11 +25,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ros_cw_safety.extraction.config import GroundConfig
+from ros_cw_safety.extraction.range_image import RangeImage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-
-from ros_cw_safety.extraction.config import GroundConfig
-from ros_cw_safety.extraction.range_image import RangeImage, neighbour
 
 
 @dataclass(frozen=True)
@@ -84,7 +83,7 @@ class GroundResult:
     cell_ground_m: np.ndarray
     n_ground_cells: int
 
-    def ground_height_at(self, x: np.ndarray, y: np.ndarray, grid: 'PolarGrid') -> np.ndarray:
+    def ground_height_at(self, x: np.ndarray, y: np.ndarray, grid: PolarGrid) -> np.ndarray:
         """Local ground height (major-plane heights) at horizontal positions x, y."""
         return self.cell_ground_m[grid.cell_of(x, y)]
 

@@ -18,8 +18,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from ros_cw_safety import contract, points as P
+from ros_cw_safety import contract
+from ros_cw_safety import points as P
 from ros_cw_safety.extraction.background import StaticMap, transform
 from ros_cw_safety.extraction.classify import GroundLookup, candidates, classify
 from ros_cw_safety.extraction.clustering import cluster

@@ -76,10 +76,14 @@ def project(
         rows, cols = ring[vi], col[vi]
         index[rows, cols] = vi.astype(np.int32)
         if np.count_nonzero(index >= 0) < 0.9 * vi.size:
-            # Many shared pixels: a dual-return revolution. Farthest first, so the nearer
-            # return of each pair is the one left in the pixel.
-            order = np.argsort(-rng[vi], kind='stable')
-            index[rows[order], cols[order]] = vi[order].astype(np.int32)
+            # Many shared pixels: a dual-return revolution. The nearer return of each pair is
+            # the one left in the pixel: per-pixel minimum range (no sort of all points).
+            pix = rows.astype(np.int64) * width + cols
+            best = np.full(LAYERS * width, np.inf, dtype=np.float32)
+            rv = rng[vi].astype(np.float32)
+            np.minimum.at(best, pix, rv)
+            near = rv <= best[pix]
+            index.reshape(-1)[pix[near]] = vi[near].astype(np.int32)
     return RangeImage(valid=valid, finite=finite, row=np.where(valid, ring, 0).astype(np.int16), col=col,
                       azimuth_rad=az.astype(np.float32, copy=False),
                       range_xy_m=r_xy.astype(np.float32, copy=False), index=index,

@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from ros_cw_safety import contract, points as P
+from ros_cw_safety import contract
+from ros_cw_safety import points as P
 
 
 @dataclass

@@ -5,7 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from ros_cw_safety.velodyne import bag_input
 from ros_cw_safety.velodyne.revolution import RevolutionAssembler, RevolutionConfig
 from ros_cw_safety.velodyne.sources import KIND_DATA, read_pcap

@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from ros_cw_safety.points import POINT_DTYPE
 
 ELEVATIONS_DEG = np.arange(-15.0, 16.0, 2.0)  # ring 0..15

@@ -33,8 +33,8 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from ros_cw_safety import contract, points as P
+from ros_cw_safety import contract
+from ros_cw_safety import points as P
 from ros_cw_safety.extraction import ExtractionConfig, Extractor
 
 UPRIGHT = ('standing', 'walking')
@@ -212,9 +212,9 @@ def evaluate(scenario: str | object, revolutions, *, cfg: ExtractionConfig | Non
     ``scenario`` a shipped name or a loaded Scenario (then ``cfg`` is required); ``revolutions``
     the indices scored (processed in order, each preceded by ``warmup`` unscored ones so the
     static map sees continuous time before it); revolutions before ``score_from`` are
-    processed but not scored (the static map's learning period). ``bodies(sim, index)`` may place test bodies
-    before each revolution. The scanner's pose from the truth stands in for the odometry
-    (odom = the first processed revolution's sensor frame).
+    processed but not scored (the static map's learning period). ``bodies(sim, index)`` may
+    place test bodies before each revolution. The scanner's pose from the truth stands in for
+    the odometry (odom = the first processed revolution's sensor frame).
     """
     from ros_cw_safety.sim import Simulator, load_scenario
 

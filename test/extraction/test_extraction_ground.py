@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from extraction_scenes import Box, Scene, revolution, worker
-
-from ros_cw_safety import contract, points as P
+from ros_cw_safety import contract
+from ros_cw_safety import points as P
 from ros_cw_safety.errors import ConfigError
 from ros_cw_safety.extraction import ExtractionConfig, Extractor
 from ros_cw_safety.extraction.config import GroundConfig, MachineConfig

@@ -5,15 +5,14 @@ from __future__ import annotations
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from extraction_real import pcap_revolutions
-from ros_harness import NodeProcess, wait_until
-from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Header
-from visualization_msgs.msg import Marker, MarkerArray
-
 from ros_cw_safety import contract, points
 from ros_cw_safety.ros.diagnostics import values_dict
 from ros_cw_safety.ros.pointcloud2 import from_msg, to_msg
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from ros_harness import NodeProcess, wait_until
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 
 
 def _stamp(ns: int):

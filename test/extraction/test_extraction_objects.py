@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 from extraction_eval import Score, score_objects
 from extraction_scenes import Box, Scene, revolution, worker
-
 from ros_cw_safety import contract
 from ros_cw_safety.extraction import ExtractionConfig, Extractor
 from ros_cw_safety.extraction.config import MachineConfig

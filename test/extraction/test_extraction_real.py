@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pypatchworkpp
 from extraction_real import bag_revolutions, pcap_revolutions
-
-from ros_cw_safety import contract, points as P
+from ros_cw_safety import contract
+from ros_cw_safety import points as P
 from ros_cw_safety.extraction import ExtractionConfig, Extractor
 from ros_cw_safety.extraction.config import GroundConfig
 
@@ -37,8 +37,12 @@ def test_outdoor_pcap_ground_plane_is_level_within_5_deg_and_agrees_with_patchwo
     theirs = _patchwork_ground(pts, plane.d)
     valid = res.range_image.valid
     agreement = float(np.mean(ours[valid] == theirs[valid]))
-    # Measured 0.912 (issue target 0.95, not yet met: see the extraction report).
-    assert agreement >= 0.90, agreement
+    # Measured 0.926 over all ranges (issue target 0.95, not met); within 20 m 0.963. Beyond
+    # 20 m Patchwork++ calls ground points 2 m (median) to 6 m (p90) above our local ground,
+    # where its outer zones' planes run through walls and vegetation (see the report).
+    assert agreement >= 0.92, agreement
+    near = valid & (res.range_image.range_xy_m < 20.0)
+    assert float(np.mean(ours[near] == theirs[near])) >= 0.95
     # Plausible objects: several vehicles/structures and person-sized candidates, most
     # candidates within the clustering range, none below the ground.
     c = res.candidates

@@ -13,7 +13,6 @@ import dataclasses
 import numpy as np
 import pytest
 from extraction_sim import evaluate, scenario_config, sloped
-
 from ros_cw_safety.sim import load_scenario
 
 SPREAD = range(0, 600, 20)
@@ -42,7 +41,9 @@ def test_ground_precision_and_recall_exceed_095_on_a_sloped_site_with_a_pit() ->
     assert s.ground_precision() >= 0.95 and s.ground_recall() >= 0.95, s.summary()
 
 
-@pytest.mark.xfail(reason='short of target: recall 0.967, precision 0.84 (cones static only after learning; w4 merged with the machine)', strict=False)
+@pytest.mark.xfail(strict=False, reason=(
+    'short of target: recall 0.967, precision 0.84 (cones static only after '
+    'learning; w4 merged with the machine)'))
 def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     s = evaluate(sloped('fixed_site', 0.08, 0.04), SPREAD, cfg=scenario_config('fixed_site'),
                  score_from=LEARN)
@@ -51,7 +52,9 @@ def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     assert s.ground_precision() >= 0.95 and s.ground_recall() >= 0.95, s.summary()
 
 
-@pytest.mark.xfail(reason='short of target: recall/precision 0.967 (w4 beside the machine merges with it; w2 climbing into the pit)', strict=False)
+@pytest.mark.xfail(strict=False, reason=(
+    'short of target: recall/precision 0.967 (w4 beside the machine merges '
+    'with it; w2 climbing into the pit)'))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed_site(
         fixed_site) -> None:
     s = fixed_site
@@ -60,7 +63,9 @@ def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed
     assert s.worker_precision() >= 0.98, s.summary()
 
 
-@pytest.mark.xfail(reason='short of target: precision 0.59 (rope pieces at the lowest laser from the swinging scanner)', strict=False)
+@pytest.mark.xfail(strict=False, reason=(
+    'short of target: precision 0.59 (rope pieces at the lowest laser from '
+    'the swinging scanner)'))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_swinging_machine(
         backhoe_swing) -> None:
     s = backhoe_swing
@@ -107,7 +112,9 @@ def test_crouching_and_sitting_workers_within_10_m_have_recall_095(posture: str)
     assert s.low_recall() >= 0.95, (s.summary(), s.missed)
 
 
-@pytest.mark.xfail(reason='the bucket is below the lowest laser in nearly every revolution of backhoe_swing', strict=False)
+@pytest.mark.xfail(strict=False, reason=(
+    'the bucket is below the lowest laser in nearly every revolution of '
+    'backhoe_swing'))
 def test_the_bucket_is_identified_in_95_percent_of_revolutions_it_is_seen_in() -> None:
     # The bucket is in view of the machine's scanner only while lifted (below the lowest
     # laser while digging): score the revolutions of the cycle where it returns points.
