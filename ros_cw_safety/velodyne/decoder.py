@@ -105,8 +105,8 @@ _LASER_OF_CHANNEL = _CH % vlp16.LASERS
 # rounding is <= 0.0005 deg, 0.9 mm at 100 m), covering the interpolation's overshoot past 360.
 _LUT_PER_CDEG = 10
 _LUT_ANGLES = np.arange(0, 36400 * _LUT_PER_CDEG) * (np.pi / 18000.0 / _LUT_PER_CDEG)
-_COS_LUT = np.cos(_LUT_ANGLES).astype(np.float32)
-_NEG_SIN_LUT = (-np.sin(_LUT_ANGLES)).astype(np.float32)
+# cos + i (-sin) in one complex64 table: one gather (one cache line) gives both.
+_COS_NEG_SIN_LUT = (np.cos(_LUT_ANGLES) - 1j * np.sin(_LUT_ANGLES)).astype(np.complex64)
 del _LUT_ANGLES
 
 
@@ -207,12 +207,16 @@ class Vlp16Decoder:
 
     def __init__(self, cfg: Vlp16DecoderConfig | None = None) -> None:
         self.cfg = cfg or Vlp16DecoderConfig()
-        self._layouts: dict[str, dict[str, np.ndarray]] = {}
-        # zero distance is "no return": never kept, whatever min_range_m says
-        self._min_raw = max(1.0, self.cfg.min_range_m / vlp16.DISTANCE_RESOLUTION_M)
-        self._max_raw = self.cfg.max_range_m / vlp16.DISTANCE_RESOLUTION_M
+        # zero distance is "no return": never kept, whatever min_range_m says; the range test
+        # is one unsigned compare, (d - min) <= (max - min), on the raw uint16 distances
+        lo = int(np.ceil(max(1.0, self.cfg.min_range_m / vlp16.DISTANCE_RESOLUTION_M) - 1e-6))
+        hi = int(np.floor(min(65535.0, self.cfg.max_range_m / vlp16.DISTANCE_RESOLUTION_M)
+                          + 1e-6))
+        self._min_raw, self._span_raw = np.uint16(lo), np.uint16(max(hi - lo, 0))
         self._fov = None if self.cfg.full_fov else (self.cfg.fov_min_deg % 360.0,
                                                     self.cfg.fov_max_deg % 360.0)
+        self._layouts = {False: _Layout(False, self.cfg.vertical_offset_correction),
+                         True: _Layout(True, self.cfg.vertical_offset_correction)}
 
     # --- public ------------------------------------------------------------------------------
     def decode_bytes(self, payloads: Sequence[bytes | bytearray | memoryview],
@@ -228,157 +232,213 @@ class Vlp16Decoder:
 
         Returns a :class:`DecodedPackets`; invalid packets contribute no points.
         """
-        payloads = np.ascontiguousarray(payloads, dtype=np.uint8)
+        payloads, info = self.inspect(payloads, size_ok)
         stamps_ns = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
-        if payloads.ndim != 2 or payloads.shape[1] != vlp16.DATA_PACKET_SIZE:
-            n = payloads.shape[0] if payloads.ndim >= 1 else 0
-            out = empty_decoded(n)
-            out.packets['reason'] = REASON_SIZE
-            return out
-        n = payloads.shape[0]
-        if stamps_ns.shape[0] != n:
-            msg = f'stamps_ns has {stamps_ns.shape[0]} entries for {n} packets'
+        if stamps_ns.shape[0] != info.size:
+            msg = f'stamps_ns has {stamps_ns.shape[0]} entries for {info.size} packets'
             raise ValueError(msg)
+        return self.decode_inspected(payloads, info, stamps_ns)
+
+    def inspect(self, payloads: np.ndarray,
+                size_ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Check the packets and read their headers: ``(payloads (N, 1206) uint8, info)``.
+
+        ``info`` is (N,) PACKET_INFO_DTYPE with ``valid``/``reason``, the sensor time, return
+        mode, product and first azimuth (``azimuth_span_deg`` and ``n_points`` are filled by
+        :meth:`decode_inspected`). The revolution assembler maps the sensor times onto the
+        vehicle clock between the two steps.
+        """
+        payloads = np.asarray(payloads)
+        if payloads.ndim != 2 or payloads.shape[1] != vlp16.DATA_PACKET_SIZE or \
+                payloads.dtype != np.uint8:
+            n = payloads.shape[0] if payloads.ndim >= 1 else 0
+            info = np.zeros(n, PACKET_INFO_DTYPE)
+            info['reason'] = REASON_SIZE
+            return np.zeros((n, vlp16.DATA_PACKET_SIZE), np.uint8), info
+        if not payloads.flags.c_contiguous:
+            payloads = np.ascontiguousarray(payloads)
+        n = payloads.shape[0]
         raw = payloads.view(PACKET_DTYPE).reshape(n)
         info = np.zeros(n, PACKET_INFO_DTYPE)
+        mode = raw['return_mode']
         info['sensor_time_us'] = raw['timestamp_us']
-        info['return_mode'] = raw['return_mode']
+        info['return_mode'] = mode
         info['product'] = raw['product']
-        blocks = raw['blocks']
-        azimuth = blocks['azimuth']  # (N, 12) uint16
-        reason = np.zeros(n, np.uint8)
-        reason[~np.isin(raw['return_mode'], vlp16.RETURN_MODES)] = REASON_RETURN_MODE
-        reason[(azimuth >= 36000).any(axis=1)] = REASON_AZIMUTH
-        reason[(blocks['flag'] != vlp16.BLOCK_FLAG).any(axis=1)] = REASON_FLAG
+        azimuth = raw['blocks']['azimuth']  # (N, 12) uint16
+        reason = np.where((mode < vlp16.RETURN_MODE_STRONGEST) | (mode > vlp16.RETURN_MODE_DUAL),
+                          REASON_RETURN_MODE, REASON_OK).astype(np.uint8)
+        reason[azimuth.max(axis=1) >= 36000] = REASON_AZIMUTH
+        reason[(raw['blocks']['flag'] != vlp16.BLOCK_FLAG).any(axis=1)] = REASON_FLAG
         if size_ok is not None:
             reason[~np.asarray(size_ok, bool)] = REASON_SIZE
         info['reason'] = reason
         info['valid'] = reason == REASON_OK
         info['azimuth_first_deg'] = azimuth[:, 0] * vlp16.AZIMUTH_RESOLUTION_DEG
-        valid_idx = np.flatnonzero(info['valid'])
-        if valid_idx.size == 0:
+        return payloads, info
+
+    def decode_inspected(self, payloads: np.ndarray, info: np.ndarray,
+                         stamps_ns: np.ndarray) -> DecodedPackets:
+        """The points of packets checked by :meth:`inspect` (fills ``info``'s point fields)."""
+        n = info.size
+        valid = info['valid']
+        dual = info['return_mode'] == vlp16.RETURN_MODE_DUAL
+        n_dual = int(np.count_nonzero(valid & dual))
+        n_single = int(np.count_nonzero(valid)) - n_dual
+        if n_dual + n_single == 0:
             out = empty_decoded(n)
             out.packets = info
             return out
-        stamp0 = int(stamps_ns[valid_idx[0]])
-        dual = raw['return_mode'][valid_idx] == vlp16.RETURN_MODE_DUAL
+        stamp0 = int(stamps_ns[np.argmax(valid)])
         parts = []
-        if (~dual).any():
-            parts.append(self._decode_group(raw, valid_idx[~dual], stamps_ns, info, False))
-        if dual.any():
-            parts.append(self._decode_group(raw, valid_idx[dual], stamps_ns, info, True))
+        for is_dual, count in ((False, n_single), (True, n_dual)):
+            if count == 0:
+                continue
+            if count == n:
+                idx = None  # the whole batch: no row selection
+            else:
+                idx = np.flatnonzero(valid & (dual if is_dual else ~dual))
+            parts.append(self._decode_group(payloads, idx, stamps_ns, stamp0, info, is_dual))
         if len(parts) == 1:
             pts, t_ns, az, pkt = parts[0]
         else:  # a return-mode change inside the batch: merge back into packet order
-            pts, t_ns, az, pkt = (np.concatenate(x) for x in zip(*parts, strict=False))
+            pkt = np.concatenate([p[3] for p in parts])
             order = np.argsort(pkt, kind='stable')
-            pts, t_ns, az, pkt = pts[order], t_ns[order], az[order], pkt[order]
+            pts = np.empty(pkt.size, POINT_DTYPE)  # (np.concatenate would drop the padding)
+            pts[:] = np.concatenate([p[0].view(_POINT_WORDS) for p in parts])[order].view(
+                POINT_DTYPE)
+            t_ns = np.concatenate([p[1] for p in parts])[order]
+            az = np.concatenate([p[2] for p in parts])[order]
+            pkt = pkt[order]
         info['n_points'] = np.bincount(pkt, minlength=n)
-        pts['time'] = ((t_ns - stamp0) * 1e-9).astype(np.float32)
         return DecodedPackets(pts, t_ns, az, pkt, info, stamp0)
 
     # --- internals ---------------------------------------------------------------------------
-    def _layout(self, dual: bool) -> dict[str, np.ndarray]:
-        """Per-slot constants of one return layout; slots are the 384 values in firing order."""
-        key = 'dual' if dual else 'single'
-        if key in self._layouts:
-            return self._layouts[key]
-        slots = np.arange(vlp16.BLOCKS_PER_PACKET * vlp16.CHANNELS_PER_BLOCK)
+    def _decode_group(self, payloads: np.ndarray, idx: np.ndarray | None,
+                      stamps_ns: np.ndarray, stamp0: int, info: np.ndarray,
+                      dual: bool) -> tuple[np.ndarray, ...]:
+        """Decode the packets ``idx`` (None: all) that share one return layout."""
+        lay = self._layouts[dual]
+        rows = payloads if idx is None else payloads[idx]  # a plain row gather of bytes
+        n = rows.shape[0]
+        raw = rows.view(PACKET_DTYPE).reshape(n)
+        blocks = raw['blocks']
+        # Dense copies in slot order, aligned (numpy's unaligned strided reads are slow; one
+        # copy each, then a column permutation in dual mode).
+        dist = blocks['channels']['distance'].reshape(n, _SLOTS)
+        refl = blocks['channels']['reflectivity'].reshape(n, _SLOTS)
+        if dual:
+            dist, refl = dist[:, lay.block_slot], refl[:, lay.block_slot]
+        # range test on the raw distances (uint16 wrap-around sends d < min up)
+        keep = np.subtract(dist, self._min_raw, dtype=np.uint16) <= self._span_raw
+        if dual and self.cfg.drop_identical_second_return:
+            d2, r2 = dist.reshape(n, _SLOTS // 2, 2), refl.reshape(n, _SLOTS // 2, 2)
+            same = (d2[..., 1] == d2[..., 0]) & (r2[..., 1] == r2[..., 0])
+            keep.reshape(n, _SLOTS // 2, 2)[..., 1] &= ~same
+        # Azimuth of each firing and its gap to the next firing (0.01 deg). The last one reuses
+        # the previous gap (the next packet is not at hand, as in the manual's example).
+        az = blocks['azimuth'][:, lay.block_of_firing].astype(np.float32)  # (n, F)
+        gap = np.empty_like(az)
+        np.subtract(az[:, 1:], az[:, :-1], out=gap[:, :-1])
+        gap[:, :-1] %= np.float32(36000.0)
+        gap[:, -1] = gap[:, -2]
+        # A gap above 3 deg is no rotation rate the sensor has (1200 rpm: 0.8 deg per block):
+        # an inconsistent azimuth, not a reason to smear points over the circle.
+        gap[gap > np.float32(300.0)] = 0.0
+        span = gap[:, -1] * _CHANNEL_FRACTION[-1] + (az[:, -1] - az[:, 0]) % np.float32(36000.0)
+        if idx is None:
+            info['azimuth_span_deg'] = span * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG)
+        else:
+            info['azimuth_span_deg'][idx] = span * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG)
+        # Per-slot azimuth in table steps (0.001 deg), in [0, 363000): no modulo needed.
+        az *= np.float32(_LUT_PER_CDEG)
+        gap *= np.float32(_LUT_PER_CDEG)
+        slot_az = (az[:, :, None] + gap[:, :, None] * lay.frac).reshape(n, _SLOTS)
+        if self._fov is not None:
+            a = slot_az % np.float32(360000.0)
+            lo, hi = self._fov[0] * 1000.0, self._fov[1] * 1000.0
+            keep &= (a >= lo) & (a <= hi) if lo <= hi else (a >= lo) | (a <= hi)
+        ids = np.flatnonzero(keep).astype(np.int32)
+        p_i, s_i = np.divmod(ids, np.int32(_SLOTS))
+        d = dist.reshape(-1)[ids]
+        a_lut = slot_az.reshape(-1)[ids]
+        li = np.add(a_lut, np.float32(0.5)).astype(np.int32)  # a_lut >= 0: rounds
+        m = ids.size
+        words = np.empty((m, 6), np.float32)  # the POINT_DTYPE record as 6 words
+        xy = d * lay.xy_scale[s_i]
+        cs = _COS_NEG_SIN_LUT[li]
+        np.multiply(xy, cs.real, out=words[:, 0])
+        np.multiply(xy, cs.imag, out=words[:, 1])
+        z = d * lay.z_scale[s_i]
+        np.add(z, lay.z_offset[s_i], out=words[:, 2])
+        r = refl.reshape(-1)[ids]
+        words[:, 3] = r
+        ints = words.view(np.uint32)
+        if dual:
+            # second block: the strongest return, or the second strongest when the last return
+            # was the strongest (then it is weaker than the first block's: the slot before).
+            weaker = r < refl.reshape(-1)[ids - 1]  # (ids - 1 of slot 0 is unused: -1 wraps)
+            ints[:, 4] = lay.ring_return[s_i + weaker * np.int32(_SLOTS)]
+        else:
+            last = raw['return_mode'] == vlp16.RETURN_MODE_LAST
+            if last.all() or not last.any():
+                ints[:, 4] = lay.ring_return[s_i + (_SLOTS if last[0] else 0)]
+            else:
+                ints[:, 4] = lay.ring_return[s_i + last[p_i] * np.int32(_SLOTS)]
+        pkt = p_i.astype(np.int32) if idx is None else idx[p_i].astype(np.int32)
+        t_ns = stamps_ns[pkt]
+        t_ns += lay.offset_ns[s_i]
+        np.multiply(t_ns - stamp0, 1e-9, out=words[:, 5], casting='unsafe')
+        a_deg = a_lut / np.float32(1000.0)  # (a division: 60 deg stays 60.0, no 60.000004)
+        a_deg[a_deg >= np.float32(360.0)] -= np.float32(360.0)
+        return words.view(POINT_DTYPE).reshape(m), t_ns, a_deg, pkt
+
+
+_SLOTS = vlp16.BLOCKS_PER_PACKET * vlp16.CHANNELS_PER_BLOCK  # 384 values per packet
+_POINT_WORDS = np.dtype((np.void, POINT_DTYPE.itemsize))  # a record as opaque bytes
+
+
+def _u16_at(flat: np.ndarray) -> np.ndarray:
+    """A little-endian uint16 view starting at every byte of ``flat`` (unaligned)."""
+    return np.ndarray((flat.size - 1,), '<u2', flat, 0, (1,))
+
+
+class _Layout:
+    """Per-slot constants of one return layout (slots: a packet's 384 values, firing order)."""
+
+    def __init__(self, dual: bool, vertical_offset_correction: bool) -> None:
+        slots = np.arange(_SLOTS)
+        cpb = vlp16.CHANNELS_PER_BLOCK
         if dual:  # (6 firings, 32 channels, 2 returns): block = 2 * firing + return
-            per_firing = 2 * vlp16.CHANNELS_PER_BLOCK
+            per_firing = 2 * cpb
             firing, chan, ret = slots // per_firing, (slots % per_firing) // 2, slots % 2
+            block = 2 * firing + ret
+            self.block_of_firing = np.arange(0, vlp16.BLOCKS_PER_PACKET, 2)
         else:  # (12 firings, 32 channels)
-            per_firing = vlp16.CHANNELS_PER_BLOCK
+            per_firing = cpb
             firing, chan, ret = slots // per_firing, slots % per_firing, np.zeros_like(slots)
+            block = firing
+            self.block_of_firing = np.arange(vlp16.BLOCKS_PER_PACKET)
         laser = chan % vlp16.LASERS
         res = vlp16.DISTANCE_RESOLUTION_M
         elev = np.deg2rad(vlp16.LASER_ELEVATION_DEG)[laser]
         zoff = (vlp16.LASER_VERTICAL_CORRECTION_MM * 1e-3)[laser] \
-            if self.cfg.vertical_offset_correction else np.zeros(slots.size)
-        lay = {
-            'frac': _CHANNEL_FRACTION[chan[:per_firing]].astype(np.float32),  # (per_firing,)
-            'xy_scale': (res * np.cos(elev)).astype(np.float32),
-            'z_scale': (res * np.sin(elev)).astype(np.float32),
-            'z_offset': zoff.astype(np.float32),
-            'ring': vlp16.LASER_RING[laser].astype(np.uint16),
-            'offset_ns': np.rint((firing * _BLOCK_US + _CHANNEL_OFFSET_US[chan]) * 1e3
-                                 ).astype(np.int64),
-            'ret': ret.astype(np.uint8),
-            'per_firing': np.int64(per_firing),
-        }
-        self._layouts[key] = lay
-        return lay
-
-    def _decode_group(self, raw: np.ndarray, idx: np.ndarray, stamps_ns: np.ndarray,
-                      info: np.ndarray, dual: bool) -> tuple[np.ndarray, ...]:
-        """Decode packets ``idx`` that share one return layout (single or dual)."""
-        lay = self._layout(dual)
-        n = idx.size
-        nslot = vlp16.BLOCKS_PER_PACKET * vlp16.CHANNELS_PER_BLOCK
-        if n == raw.size:
-            blocks = raw['blocks']
-        else:  # a plain row gather of the bytes is ~10x faster than of the structured view
-            blocks = raw.view(np.uint8).reshape(raw.size, -1)[idx].view(PACKET_DTYPE)[:, 0][
-                'blocks']
-        az = blocks['azimuth'].astype(np.float32)  # (n, 12), 0.01 deg
-        dist = blocks['channels']['distance']  # (n, 12, 32) strided views
-        refl = blocks['channels']['reflectivity']
+            if vertical_offset_correction else np.zeros(slots.size)
+        self.frac = _CHANNEL_FRACTION[chan[:per_firing]].astype(np.float32)  # (per_firing,)
+        self.block_slot = (block * cpb + chan).astype(np.intp)  # block-order index of a slot
+        self.xy_scale = (res * np.cos(elev)).astype(np.float32)
+        self.z_scale = (res * np.sin(elev)).astype(np.float32)
+        self.z_offset = zoff.astype(np.float32)
+        ring = vlp16.LASER_RING[laser].astype(np.uint32)
+        # ring | return_type << 16 (the pad byte zero), indexed by slot + 384 * variant:
+        # single: variant 0 strongest / 1 last; dual: variant 1 when the second is weaker.
         if dual:
-            # Block pairs share one firing: slots (n, 6 firings, 32 channels, 2 returns).
-            az = az[:, 0::2]
-            dist = dist.reshape(n, 6, 2, 32).transpose(0, 1, 3, 2)
-            refl = refl.reshape(n, 6, 2, 32).transpose(0, 1, 3, 2)
-        dist = dist.reshape(n, nslot)  # copies into slot (firing) order
-        refl = refl.reshape(n, nslot)
-        keep = (dist >= self._min_raw) & (dist <= self._max_raw)
-        if dual:
-            d2, r2 = dist.reshape(n, 6, 32, 2), refl.reshape(n, 6, 32, 2)
-            if self.cfg.drop_identical_second_return:
-                same = (d2[..., 1] == d2[..., 0]) & (r2[..., 1] == r2[..., 0])
-                keep.reshape(n, 6, 32, 2)[..., 1] &= ~same
-            # second block: the strongest return, or the second strongest when the last
-            # return was the strongest (then it is weaker than the first block's).
-            rtype = np.empty((n, 6, 32, 2), np.uint8)
-            rtype[..., 0] = RETURN_LAST
-            rtype[..., 1] = np.where(r2[..., 1] < r2[..., 0], RETURN_SECOND_STRONGEST,
-                                     RETURN_STRONGEST)
-            rtype = rtype.reshape(n, nslot)
+            first = ring | (RETURN_LAST << 16)
+            rt = np.concatenate([np.where(ret == 0, first, ring | (RETURN_STRONGEST << 16)),
+                                 np.where(ret == 0, first,
+                                          ring | (RETURN_SECOND_STRONGEST << 16))])
         else:
-            mode = raw['return_mode'][idx]
-            per_packet = np.where(mode == vlp16.RETURN_MODE_LAST, RETURN_LAST,
-                                  RETURN_STRONGEST).astype(np.uint8)
-        # Gap to the next block (pair) of the same firing stream; the last one reuses the
-        # previous gap (the next packet is not at hand, as in the manual's example).
-        gap = np.empty_like(az)
-        np.subtract(az[:, 1:], az[:, :-1], out=gap[:, :-1])
-        gap[:, :-1] %= 36000.0
-        gap[:, -1] = gap[:, -2]
-        # A gap above 3 deg is no rotation rate the sensor has (1200 rpm: 0.8 deg per block):
-        # an inconsistent azimuth, not a reason to smear points over the circle.
-        gap[gap > 300.0] = 0.0
-        span = gap[:, -1] * _CHANNEL_FRACTION[-1] + (az[:, -1] - az[:, 0]) % 36000.0
-        info['azimuth_span_deg'][idx] = span * vlp16.AZIMUTH_RESOLUTION_DEG
-        # Per slot azimuth, 0.01 deg, in [0, 36300): below the table's end, so no modulo.
-        pt_az = (az[:, :, None] + gap[:, :, None] * lay['frac']).reshape(n, nslot)
-        if self._fov is not None:
-            a = pt_az % 36000.0
-            lo, hi = self._fov[0] * 100.0, self._fov[1] * 100.0
-            keep &= (a >= lo) & (a <= hi) if lo <= hi else (a >= lo) | (a <= hi)
-        ids = np.flatnonzero(keep)
-        p_i, s_i = np.divmod(ids, nslot)
-        d = dist.ravel()[ids].astype(np.float32)
-        a_pt = pt_az.ravel()[ids]
-        li = (a_pt * np.float32(_LUT_PER_CDEG) + np.float32(0.5)).astype(np.int32)
-        xy = d * lay['xy_scale'][s_i]
-        out = np.empty(ids.size, POINT_DTYPE)
-        out['x'] = xy * _COS_LUT[li]
-        out['y'] = xy * _NEG_SIN_LUT[li]
-        out['z'] = d * lay['z_scale'][s_i] + lay['z_offset'][s_i]
-        out['intensity'] = refl.ravel()[ids]
-        out['ring'] = lay['ring'][s_i]
-        out['return_type'] = rtype.ravel()[ids] if dual else per_packet[p_i]
-        pkt = idx[p_i].astype(np.int32)
-        t_ns = stamps_ns[pkt] + lay['offset_ns'][s_i]
-        a_pt = a_pt * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG)
-        a_pt[a_pt >= 360.0] -= 360.0
-        return out, t_ns, a_pt, pkt
+            rt = np.concatenate([ring | (RETURN_STRONGEST << 16), ring | (RETURN_LAST << 16)])
+        self.ring_return = rt.astype(np.uint32)
+        self.offset_ns = np.rint((firing * _BLOCK_US + _CHANNEL_OFFSET_US[chan]) * 1e3
+                                 ).astype(np.int64)

@@ -117,6 +117,9 @@ class AssemblerStats:
     rpm: float = 0.0
 
 
+_RECORD = np.dtype((np.void, POINT_DTYPE.itemsize))
+
+
 def _wrap180(deg: np.ndarray) -> np.ndarray:
     """Angles into (-180, 180]."""
     return 180.0 - np.mod(180.0 - deg, 360.0)
@@ -151,8 +154,8 @@ class RevolutionAssembler:
             recv = np.full(n, recv[0], np.int64)
         if n == 0:
             return []
-        batch = self.decoder.decode(payloads, np.zeros(n, np.int64), size_ok=size_ok)
-        return self._ingest(batch, recv)
+        payloads, info = self.decoder.inspect(payloads, size_ok)
+        return self._ingest(payloads, info, recv)
 
     def flush(self) -> Revolution | None:
         """Close the revolution in progress (end of input, stale input); None when empty."""
@@ -175,8 +178,8 @@ class RevolutionAssembler:
         self._cur_malformed = 0
         self._emitted_any = False
 
-    def _ingest(self, batch: DecodedPackets, recv_ns: np.ndarray) -> list[Revolution]:
-        info = batch.packets
+    def _ingest(self, payloads: np.ndarray, info: np.ndarray,
+                recv_ns: np.ndarray) -> list[Revolution]:
         st = self.stats
         n = info.size
         st.packets += n
@@ -193,14 +196,19 @@ class RevolutionAssembler:
         if vidx.size == 0:
             return []
         st.valid_packets += vidx.size
-        products = np.unique(info['product'][vidx])
-        for p in products:
-            if int(p) not in KNOWN_PRODUCTS:
-                st.unexpected_products.add(int(p))
+        products = info['product'][vidx]
+        if products.min() != products.max() or int(products[0]) not in KNOWN_PRODUCTS:
+            for p in np.unique(products):
+                if int(p) not in KNOWN_PRODUCTS:
+                    st.unexpected_products.add(int(p))
         st.last_product = int(info['product'][vidx[-1]])
         st.last_return_mode = int(info['return_mode'][vidx[-1]])
-        # Vehicle-clock time of each valid packet's first firing.
+        # Vehicle-clock time of each valid packet's first firing; the points are stamped
+        # with it (plus their firing offsets) by the decoder.
         host_ns = self.clock.map(info['sensor_time_us'][vidx], recv_ns[vidx])
+        stamps = np.zeros(n, np.int64)
+        stamps[vidx] = host_ns
+        batch = self.decoder.decode_inspected(payloads, info, stamps)
         sensor_us = host_ns // 1000  # monotonic with the sensor time within a mapping
         revs: list[Revolution] = []
         # Restart the unwrap at large sensor-time gaps (sensor off, clock jump).
@@ -267,59 +275,78 @@ class RevolutionAssembler:
         self._cur_lost = max(0, self._cur_lost + lost)
         self._head_t_us = float(head[-1])
         self._prev_t_us, self._prev_az, self._prev_u = float(t_us[-1]), float(az[-1]), float(u[-1])
-        # --- per point revolution index
-        sel = np.isin(batch.point_packet, vidx)
-        if not sel.all():
-            pkt_pts = batch.point_packet[sel]
-            pts, paz = batch.points[sel], batch.azimuth_deg[sel]
-            tofs = batch.point_time_ns[sel]
-        else:
-            pkt_pts, pts, paz, tofs = (batch.point_packet, batch.points, batch.azimuth_deg,
-                                       batch.point_time_ns)
-        # position of each point's packet inside vidx
-        pos = np.searchsorted(vidx, pkt_pts)
-        # offset from the packet's first azimuth, in [-90, 270): float rounding may put the
-        # first point a hair before the packet azimuth, which must not read as a full turn
-        pu = u[pos] + (np.mod(paz - az[pos] + 90.0, 360.0) - 90.0)
+        # --- revolution index of each point. Per packet from its azimuth range; per point
+        # only for the packets that straddle a cut (about one per revolution).
+        pts_of = batch.packets['n_points'][vidx].astype(np.int64)
+        ends = np.cumsum(pts_of)
+        p0 = int(np.searchsorted(batch.point_packet, vidx[0])) if vidx.size else 0
+        sl = slice(p0, p0 + int(ends[-1]))
+        pts, t_ns = batch.points[sl], batch.point_time_ns[sl]
+        span = batch.packets['azimuth_span_deg'][vidx].astype(np.float64)
         prev_rev = np.floor(u / 360.0).astype(np.int64)
-        rev = np.floor(pu / 360.0).astype(np.int64)
-        t_ns = host_ns[pos] + tofs  # decoder stamped the packets at 0: offsets in tofs
+        # margins: float rounding may put a point a hair before the packet azimuth
+        r_lo = np.floor((u - 0.01) / 360.0).astype(np.int64)
+        r_hi = np.floor((u + span + 0.01) / 360.0).astype(np.int64)
+        straddle = np.flatnonzero((r_lo != r_hi) & (pts_of > 0))
+        if straddle.size == 0 and prev_rev.min() == prev_rev.max():
+            rev = None  # the common case: every point in one revolution
+            pos = None
+        else:
+            pos = np.repeat(np.arange(vidx.size), pts_of)
+            rev = prev_rev[pos]
+            if straddle.size:
+                on = np.zeros(vidx.size, bool)
+                on[straddle] = True
+                m = on[pos]
+                k = pos[m]
+                # offset from the packet's first azimuth, in [-90, 270)
+                pu = u[k] + (np.mod(batch.azimuth_deg[sl][m] - az[k] + 90.0, 360.0) - 90.0)
+                rev[m] = np.floor(pu / 360.0).astype(np.int64)
         out: list[Revolution] = []
         if self._cur_rev is None:
-            self._cur_rev = int(prev_rev[0]) if rev.size == 0 else int(min(rev.min(),
-                                                                          prev_rev[0]))
+            first = int(prev_rev[0]) if rev is None or rev.size == 0 else int(rev.min())
+            self._cur_rev = min(first, int(prev_rev[0]))
             self._cur_started_at_cut = False
-        # Points of revolutions already published arrive late: drop and count their packets.
-        old = rev < self._cur_rev
-        if old.any():
-            n_late = np.unique(pos[old]).size
-            st.late_packets += n_late
-            self._cur_late += n_late
-            keep = ~old
-            pts, rev, t_ns, pos = pts[keep], rev[keep], t_ns[keep], pos[keep]
-        if rev.size and np.any(np.diff(rev) < 0):
-            order = np.argsort(rev, kind='stable')
-            pts, rev, t_ns, pos = pts[order], rev[order], t_ns[order], pos[order]
-        uniq, starts = np.unique(rev, return_index=True)
-        ends = [*starts[1:].tolist(), rev.size]
-        for r, a, b in zip(uniq.tolist(), starts.tolist(), ends, strict=False):
-            while r > self._cur_rev:
-                done = self._close(complete=self._cur_started_at_cut)
-                if done is not None:
-                    out.append(done)
-                self._cur_rev += 1
-                self._cur_started_at_cut = True
-            self._chunks.append((pts[a:b], t_ns[a:b]))
-            self._cur_packets += np.unique(pos[a:b]).size
+        if rev is None:
+            r = int(prev_rev[0])
+            if r < self._cur_rev:  # a whole batch of an already published revolution
+                n_late = int(np.count_nonzero(pts_of))
+                st.late_packets += n_late
+                self._cur_late += n_late
+            elif pts.size:
+                self._advance_to(r, out)
+                self._chunks.append((pts, t_ns))
+                self._cur_packets += int(np.count_nonzero(pts_of))
+        else:
+            # Points of revolutions already published arrive late: drop, count their packets.
+            old = rev < self._cur_rev
+            if old.any():
+                n_late = np.unique(pos[old]).size
+                st.late_packets += n_late
+                self._cur_late += n_late
+                keep = ~old
+                pts, rev, t_ns, pos = pts[keep], rev[keep], t_ns[keep], pos[keep]
+            if rev.size and np.any(np.diff(rev) < 0):
+                order = np.argsort(rev, kind='stable')
+                pts, rev, t_ns, pos = pts[order], rev[order], t_ns[order], pos[order]
+            uniq, starts = np.unique(rev, return_index=True)
+            stops = [*starts[1:].tolist(), rev.size]
+            for r, a, b in zip(uniq.tolist(), starts.tolist(), stops, strict=False):
+                self._advance_to(r, out)
+                self._chunks.append((pts[a:b], t_ns[a:b]))
+                self._cur_packets += np.unique(pos[a:b]).size
         # a packet start beyond the current revolution with no points (all filtered) still cuts
-        top = int(prev_rev[-1]) if prev_rev.size else self._cur_rev
-        while top > self._cur_rev:
+        self._advance_to(int(prev_rev[-1]), out)
+        return out
+
+    def _advance_to(self, rev: int, out: list[Revolution]) -> None:
+        """Close revolutions until ``rev`` is the one being assembled."""
+        while rev > self._cur_rev:
             done = self._close(complete=self._cur_started_at_cut)
             if done is not None:
                 out.append(done)
             self._cur_rev += 1
             self._cur_started_at_cut = True
-        return out
 
     def _close(self, complete: bool) -> Revolution | None:
         """Turn the accumulated chunks into a Revolution (None when nothing accumulated)."""
@@ -329,13 +356,13 @@ class RevolutionAssembler:
         self._cur_packets = self._cur_lost = self._cur_late = self._cur_malformed = 0
         if not chunks:
             return None
-        # np.concatenate packs structured dtypes (drops POINT_DTYPE's padding): fill in place.
-        pts = np.empty(sum(c[0].size for c in chunks), dtype=POINT_DTYPE)
-        pos = 0
-        for chunk, _ in chunks:
-            pts[pos:pos + chunk.size] = chunk
-            pos += chunk.size
-        t_ns = np.concatenate([c[1] for c in chunks]) if len(chunks) > 1 else chunks[0][1]
+        # np.concatenate packs structured dtypes (drops POINT_DTYPE's padding): join the
+        # records as opaque 24-byte items instead.
+        if len(chunks) == 1:
+            pts, t_ns = chunks[0][0].copy(), chunks[0][1]
+        else:
+            pts = np.concatenate([c[0].view(_RECORD) for c in chunks]).view(POINT_DTYPE)
+            t_ns = np.concatenate([c[1] for c in chunks])
         if t_ns.size > 1 and np.any(np.diff(t_ns) < 0):  # reordered packets: firing order
             order = np.argsort(t_ns, kind='stable')
             pts, t_ns = pts[order], t_ns[order]
