@@ -18,8 +18,9 @@ from typing import Any, Callable
 
 from ros_cw_safety.errors import CwSafetyError
 
-# A run is flagged when the simulator ended this far behind real time, or when this share of
-# the graph's messages carry stamps of no simulated revolution.
+# A run is flagged when the sensor stream ended (live) or was at worst (pre-rendered) this far
+# behind real time, or when this share of the graph's messages carry stamps of no simulated
+# revolution (or of the packets were late).
 LAG_WARNING_S = 0.5
 UNMATCHED_WARNING = 0.02
 KEEP_UP = 0.95  # share of the sent revolutions that must come out of the extraction
@@ -33,6 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--duration', type=float, default=None,
                    help='seconds of simulated time (default: the scenario\'s duration_s)')
     p.add_argument('--out', required=True, help='output folder (created)')
+    p.add_argument('--live', action='store_true',
+                   help='let the simulator stream while it renders (default: render first, '
+                        'then send at the real rate, which keeps time on a loaded machine)')
     p.add_argument('--fast', action='store_true',
                    help='send packets as fast as the simulator computes them (faster than '
                         'real time; the report warns when the graph dropped revolutions)')
@@ -165,7 +169,7 @@ def parse_overrides(items: list[str]) -> dict[str, dict[str, Any]]:
 
 def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast: bool = False,
              graph: str | None = None, detection_zone: bool = True, rescore: bool = False,
-             overrides: dict[str, dict[str, Any]] | None = None,
+             overrides: dict[str, dict[str, Any]] | None = None, live: bool = False,
              log: Callable[[str], None] = print) -> dict:
     """Run (or re-score) one scenario; write report.json, report.md and the pictures."""
     from ros_cw_safety.evaluation import plots, scorecard
@@ -183,7 +187,7 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
     else:
         result = run_graph(RunOptions(scenario=scenario, out_dir=out, duration_s=duration_s,
                                       fast=fast, graph_file=Path(graph) if graph else None,
-                                      overrides=overrides or {}, log=log))
+                                      overrides=overrides or {}, live=live, log=log))
         recording = result.recording
         wall_s = result.wall_s
         recording.meta['wall_s'] = wall_s
@@ -209,17 +213,27 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
         'cpu_s_other_processes': meta.get('cpu_s_other', {}),
     }
     stats = meta.get('sim_stats') or {}
+    replay = meta.get('replay_stats') or {}
+    report['run']['mode'] = meta.get('mode', 'live')
     report['run']['simulator'] = stats
-    behind_s = stats.get('wall_s', 0.0) - simulated_s if stats else 0.0
+    if replay:
+        report['run']['sender'] = replay
+    if replay:  # pre-rendered: only the sender has to keep time
+        behind_s = replay.get('worst_late_ms', 0.0) / 1000.0
+        late_sending = (replay.get('late_fraction', 0.0) > UNMATCHED_WARNING
+                        or behind_s > LAG_WARNING_S)
+    else:
+        behind_s = stats.get('wall_s', 0.0) - simulated_s if stats else 0.0
+        late_sending = behind_s > LAG_WARNING_S
     unmatched = sum(report['perf'].get('unmatched_stamps', {}).values())
     matched = sum(report['perf'].get('revolutions_out', {}).values())
-    if not meta.get('fast', fast) and (behind_s > LAG_WARNING_S
+    if not meta.get('fast', fast) and (late_sending
                                        or unmatched > UNMATCHED_WARNING * max(matched, 1)):
-        msg = (f'the simulator fell behind real time ({behind_s:.1f} s behind, '
-               f'{stats.get("rev_per_s", 0):.1f} revolutions/s of compute; {unmatched} messages '
-               'with stamps of no simulated revolution): the driver re-anchors its clock, so '
-               'those revolutions are scored as missed and latencies include the delay; rerun '
-               'on a less loaded machine')
+        msg = (f'the sensor stream fell behind real time ({behind_s:.1f} s behind, '
+               f'{stats.get("rev_per_s", 0):.1f} revolutions/s of simulator compute; {unmatched} '
+               'messages with stamps of no simulated revolution): the driver re-anchors its '
+               'clock, so those revolutions are scored as missed and latencies include the '
+               'delay; rerun on a less loaded machine')
         report['run']['warnings'] = [*report['run']['warnings'], msg]
         log(f'eval: warning: {msg}')
     active = sum(1 for r in truth.revolutions if r.get('lidar_active', True))
@@ -261,7 +275,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``cw-safety eval``."""
     report = evaluate(args.scenario, Path(args.out), duration_s=args.duration, fast=args.fast,
                       graph=args.graph, detection_zone=not args.no_detection_zone,
-                      rescore=args.rescore, overrides=parse_overrides(args.set))
+                      rescore=args.rescore, overrides=parse_overrides(args.set),
+                      live=args.live)
     print('\n'.join(summary_lines(report)))
     print(f'report: {Path(args.out) / "report.md"}')
     return 0

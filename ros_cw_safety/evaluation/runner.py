@@ -70,6 +70,7 @@ class RunOptions:
     ready_timeout_s: float = 40.0
     drain_s: float = 2.0
     overrides: dict[str, dict[str, Any]] = field(default_factory=dict)  # node -> parameters
+    live: bool = False  # the simulator streams while it renders (else: render, then send)
     log: Callable[[str], None] = print
 
 
@@ -387,6 +388,60 @@ _SIM_SUMMARY = re.compile(
     r'compute\)(?:.*?; (?P<late_packets>\d+) late packets)?')
 
 
+_REPLAY_SUMMARY = re.compile(
+    r'replay: (?P<revolutions>\d+) revolutions, (?P<packets>\d+) packets, (?P<adverts>\d+) '
+    r'advertisements in (?P<wall_s>[\d.]+) s wall.*?; (?P<late_packets>\d+) late packets; '
+    r'worst (?P<worst_late_ms>[\d.]+) ms late')
+
+
+def replay_stats(log: Path) -> dict[str, float]:
+    """The pre-rendered sender's closing line (packets, late packets, worst lateness)."""
+    try:
+        found = list(_REPLAY_SUMMARY.finditer(log.read_text(errors='replace')))
+    except OSError:
+        return {}
+    m = found[-1] if found else None
+    if m is None:
+        return {}
+    out = {k: float(v) for k, v in m.groupdict().items()}
+    if out.get('packets'):
+        out['late_fraction'] = out['late_packets'] / out['packets']
+    return out
+
+
+def prerender_commands(sim_command: list[str], work: Path, truth_path: Path,
+                       ) -> tuple[list[str], list[str]]:
+    """(render, send) commands: the simulator into files on t0 = 0, then the real-time sender."""
+    def value(opt: str) -> str | None:
+        return sim_command[sim_command.index(opt) + 1] if opt in sim_command else None
+
+    udp, beacons_udp = value('--udp'), value('--beacons-udp')
+    if udp is None:
+        raise EvalError('the simulator command in the bring-up file has no --udp HOST:PORT')
+    render: list[str] = []
+    skip = False
+    for i, a in enumerate(sim_command):
+        if skip:
+            skip = False
+            continue
+        if a in ('--udp', '--beacons-udp', '--truth', '--pcap', '--bag', '--beacons-out',
+                 '--t0-ns'):
+            skip = i + 1 < len(sim_command)
+            continue
+        if a == '--fast':
+            continue
+        render.append(a)
+    render += ['--pcap', str(work / 'sim.pcap'), '--beacons-out', str(work / 'beacons.jsonl'),
+               '--truth', str(work / 'truth_t0.jsonl'), '--t0-ns', '0']
+    send = [sys.executable, '-m', 'ros_cw_safety.evaluation.prerendered',
+            '--pcap', str(work / 'sim.pcap'), '--beacons', str(work / 'beacons.jsonl'),
+            '--truth-in', str(work / 'truth_t0.jsonl'), '--truth-out', str(truth_path),
+            '--udp', udp]
+    if beacons_udp:
+        send += ['--beacons-udp', beacons_udp]
+    return render, send
+
+
 def sim_stats(log: Path) -> dict[str, float]:
     """The simulator's closing summary line (packets, late packets, compute rate)."""
     try:
@@ -476,8 +531,29 @@ def run_graph(opts: RunOptions) -> RunResult:
     env = ros_environment(domain, str(plan.bringup['bringup'].get('discovery_range',
                                                                     'localhost')))
     t_wall = time.monotonic()
+    sender_cmd = plan.sim_command
+    prerendered = not (opts.live or opts.fast)
+    if prerendered:
+        render_cmd, sender_cmd = prerender_commands(plan.sim_command, Path(tmp.name), truth_path)
+        opts.log(f'eval: rendering the simulation first: {" ".join(render_cmd[3:])}')
+        t_r = time.monotonic()
+        with open(out / 'render.log', 'w') as render_log:
+            try:
+                rc = subprocess.run(render_cmd, env=dict(os.environ), stdin=subprocess.DEVNULL,
+                                    stdout=render_log, stderr=subprocess.STDOUT,
+                                    timeout=120.0 + 10.0 * (opts.duration_s or 600.0)).returncode
+            except subprocess.TimeoutExpired as err:
+                tmp.cleanup()
+                lock.close()
+                raise EvalError('rendering the simulation took too long') from err
+        if rc != 0:
+            tmp.cleanup()
+            lock.close()
+            raise EvalError(f'the simulator failed (exit {rc}):\n{_tail(out / "render.log")}')
+        opts.log(f'eval: rendered in {time.monotonic() - t_r:.1f} s; now the graph, at the '
+                 'sensor\'s real rate')
     graph_log = open(out / 'graph.log', 'w')  # noqa: SIM115 - closed in finally
-    sim_log = open(out / 'sim.log', 'w')  # noqa: SIM115
+    sim_log = open(out / ('replay.log' if prerendered else 'sim.log'), 'w')  # noqa: SIM115
     bringup = subprocess.Popen(
         [sys.executable, '-m', 'ros_cw_safety.cli', 'bringup', '--config', str(graph_yaml)],
         env=env, stdin=subprocess.DEVNULL, stdout=graph_log, stderr=subprocess.STDOUT,
@@ -501,8 +577,9 @@ def run_graph(opts: RunOptions) -> RunResult:
             opts.log(f'eval: no health report yet from {", ".join(sorted(waiting))}; going on')
         meter = CpuMeter(bringup.pid)
         meter.start()
-        opts.log(f'eval: simulator: {" ".join(plan.sim_command[1:])}')
-        sim = subprocess.Popen(plan.sim_command, env=env, stdin=subprocess.DEVNULL,
+        opts.log(f'eval: {"sender" if prerendered else "simulator"}: '
+                 f'{" ".join(sender_cmd[1:])}')
+        sim = subprocess.Popen(sender_cmd, env=env, stdin=subprocess.DEVNULL,
                                stdout=sim_log, stderr=subprocess.STDOUT, start_new_session=True)
         t_sim = time.monotonic()
         limit = 60.0 + 3.0 * (opts.duration_s or 600.0)
@@ -523,8 +600,9 @@ def run_graph(opts: RunOptions) -> RunResult:
             time.sleep(0.5)
         sim_wall = time.monotonic() - t_sim
         if sim.returncode != 0:
+            log_name = 'replay.log' if prerendered else 'sim.log'
             raise EvalError(f'the simulator failed (exit {sim.returncode}):\n'
-                            f'{_tail(out / "sim.log")}')
+                            f'{_tail(out / log_name)}')
         time.sleep(opts.drain_s)  # the last revolutions through the graph
         meter.sample()
     finally:
@@ -553,11 +631,15 @@ def run_graph(opts: RunOptions) -> RunResult:
         'sim_cpu_s': (sim_rusage.ru_utime + sim_rusage.ru_stime) if sim_rusage else None,
         'sim_wall_s': sim_wall,
         'sim_command': plan.sim_command,
+        'sender_command': sender_cmd,
         'overrides': opts.overrides,
         'parameters': {n: s.get('ros__parameters') or {} for n, s in
                        plan.bringup['nodes'].items()},
     }
-    rec.meta['sim_stats'] = sim_stats(out / 'sim.log')
+    rec.meta['mode'] = 'prerendered' if prerendered else ('fast' if opts.fast else 'live')
+    rec.meta['sim_stats'] = sim_stats(out / ('render.log' if prerendered else 'sim.log'))
+    if prerendered:
+        rec.meta['replay_stats'] = replay_stats(out / 'replay.log')
     rec_path = out / 'recording.jsonl'
     rec.save(rec_path)
     if not truth_path.exists():
