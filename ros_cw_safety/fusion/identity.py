@@ -53,21 +53,32 @@ _BIG = 1e12
 class FusionConfig:
     """Identity fusion."""
 
-    window_s: float = field(default=20.0, metadata=meta(
+    window_s: float = field(default=30.0, metadata=meta(
         'Sliding window of the distance-series matching.', min=2.0, max=120.0))
-    min_samples: int = field(default=5, metadata=meta(
+    min_samples: int = field(default=4, metadata=meta(
         'Sightings a pair needs in the window before it is a candidate.', min=2))
-    min_overlap_s: float = field(default=3.0, metadata=meta(
+    min_overlap_s: float = field(default=2.5, metadata=meta(
         'Time span of co-observation a pair needs before it is a candidate.', min=0.0))
     path_loss_exponent: float = field(default=2.0, metadata=meta(
         'n of RSS = TxPower - 10 n log10(d) (the paper: 2).', min=1.0, max=6.0))
-    rssi_sigma_db: float = field(default=4.0, metadata=meta(
-        'Per-advertisement RSSI noise (fading, shadowing): scale of the robust loss.',
-        min=0.5, max=20.0))
-    bias_sigma_db: float = field(default=2.5, metadata=meta(
-        'Spread of a tag\'s RSSI calibration error (prior of the per-beacon bias).',
+    rssi_sigma_db: float = field(default=5.0, metadata=meta(
+        'Per-advertisement RSSI noise (fading, plus body blocking changing as the worker '
+        'turns): scale of the robust loss.', min=0.5, max=20.0))
+    body_loss_db: float = field(default=8.0, metadata=meta(
+        'Body blocking of a tag worn in a front pocket when the worker faces away from the '
+        'antenna (0: not modelled).', min=0.0, max=30.0))
+    walking_speed_mps: float = field(default=0.4, metadata=meta(
+        'A track this fast is walking: its heading tells whether the body blocks the tag.',
+        min=0.05))
+    heading_window_s: float = field(default=1.0, metadata=meta(
+        'Span of track positions the walking heading is taken over.', min=0.1, max=10.0))
+    bias_prior_db: float = field(default=0.0, metadata=meta(
+        'Expected offset of a tag\'s RSSI from the model (calibration), before it is learned.',
+        min=-30.0, max=30.0))
+    bias_sigma_db: float = field(default=3.0, metadata=meta(
+        'Spread of a tag\'s offset (calibration error, how it is worn): prior of the bias.',
         min=0.1, max=20.0))
-    learned_bias_sigma_db: float = field(default=1.0, metadata=meta(
+    learned_bias_sigma_db: float = field(default=1.5, metadata=meta(
         'Prior spread of a tag\'s bias once learned from its confident matches (a tag\'s '
         'calibration is its own: a beacon must not jump to a track that needs another bias).',
         min=0.1, max=20.0))
@@ -75,26 +86,34 @@ class FusionConfig:
         'Time constant of the per-tag bias learned while MATCHED.', min=1.0))
     huber_k: float = field(default=1.5, metadata=meta(
         'Huber threshold in sigmas: residuals beyond it count linearly.', min=0.5, max=10.0))
-    loss_cap: float = field(default=100.0, metadata=meta(
-        'Most one sighting can cost (100: no cap; a cap of ~2 makes shadowed advertisements '
-        'cheaper but slowed identification in the synthetic evaluation).', min=0.5, max=100.0))
     max_cost: float = field(default=1.5, metadata=meta(
-        'Gate: mean loss per sample above which a pair is no candidate (0.5 = a perfect fit '
-        'with Gaussian noise).', min=0.2, max=20.0))
-    no_track_cost: float = field(default=1.0, metadata=meta(
-        'Mean loss per sample of the hypothesis "this beacon\'s worker is not tracked" '
-        '(occluded, out of view): a track must explain a beacon better than this.',
-        min=0.2, max=20.0))
+        'Gate: mean loss per sample above which a pair is no candidate (~0.45 = a perfect '
+        'fit with Gaussian noise).', min=0.2, max=20.0))
+    no_track_level_db: float = field(default=-24.0, metadata=meta(
+        'RSSI - TxPower expected of a worker who is not tracked (somewhere around 10 m, '
+        'half body-blocked): prior mean of the "not tracked" hypothesis.',
+        min=-80.0, max=0.0))
+    no_track_level_sigma_db: float = field(default=7.0, metadata=meta(
+        'Spread of that level (anywhere on the site).', min=0.5, max=40.0))
+    tagged_track_llr: float = field(default=2.0, metadata=meta(
+        'Prior log-odds that a tracked person carries one of the beacons (an untagged '
+        'visitor is rarer than a tagged worker).', min=0.0, max=20.0))
     decorrelation_s: float = field(default=0.5, metadata=meta(
         'Sightings closer than this are not independent evidence (shadowing lasts).',
         min=0.01, max=10.0))
-    match_llr: float = field(default=4.0, metadata=meta(
+    match_llr: float = field(default=3.5, metadata=meta(
         'Log-likelihood margin over the best alternative to declare a new MATCHED.',
         min=0.1))
-    keep_llr: float = field(default=1.5, metadata=meta(
+    keep_llr: float = field(default=1.0, metadata=meta(
         'Margin down to which an existing match is kept (hysteresis).', min=0.0))
-    hold_bonus_llr: float = field(default=0.3, metadata=meta(
-        'Per-sample cost bonus of the currently matched pair in the assignment.', min=0.0))
+    hold_bonus_llr: float = field(default=2.0, metadata=meta(
+        'Log-likelihood bonus of the currently matched pair in the assignment.', min=0.0))
+    lost_track_bonus_llr: float = field(default=3.0, metadata=meta(
+        'Bonus of "not tracked" for a beacon whose matched track just ended (the worker is '
+        'most likely still there, occluded or out of view), decaying over lost_track_s.',
+        min=0.0))
+    lost_track_s: float = field(default=20.0, metadata=meta(
+        'How long the lost-track bonus lasts.', min=0.0))
     switch_hold_s: float = field(default=5.0, metadata=meta(
         'After a match ends, neither its track nor its beacon is MATCHED to another partner '
         'for this long (a label change always passes through AMBIGUOUS).', min=0.0))
@@ -105,8 +124,8 @@ class FusionConfig:
         min=0.5))
     sightings_stale_s: float = field(default=5.0, metadata=meta(
         'No sighting of any beacon for this long: every identity is STALE.', min=0.5))
-    antenna_height_above_beacon_m: float = field(default=1.0, metadata=meta(
-        'Height of the receiver antenna above the tags (worn at hip height).',
+    antenna_height_above_beacon_m: float = field(default=1.5, metadata=meta(
+        'Height of the receiver antenna above the tags (cab roof ~2.6 m, tags at hip height).',
         min=-10.0, max=20.0))
     candidate_classes: tuple[str, ...] = field(default=('worker', 'unknown'), metadata=meta(
         'Track classes that may carry a worker identity.'))
@@ -175,8 +194,11 @@ class PairScore:
     """Fit of one beacon's series to one track's distance series."""
 
     n: int
-    mean_loss: float
+    mean_loss: float  # robust loss per sighting (~0.45 for a perfect fit)
     bias_db: float
+    # negative log-likelihood ratio (nats) of "this track is the beacon's worker" against
+    # "the worker is not tracked", over the co-observed sightings: < 0 favours the track
+    cost: float
 
 
 class _BeaconSeries:
@@ -191,12 +213,20 @@ class _BeaconSeries:
 
 
 class _TrackSeries:
-    __slots__ = ('t', 'd', 'cls')
+    __slots__ = ('t', 'xy', 'cls', '_arrays')
 
     def __init__(self) -> None:
         self.t: deque[int] = deque()
-        self.d: deque[float] = deque()
+        self.xy: deque[tuple[float, float, float, float]] = deque()  # track x, y; antenna x, y
         self.cls = 'unknown'
+        self._arrays: tuple[np.ndarray, np.ndarray] | None = None
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(stamps (N,) int64, [x, y, antenna x, antenna y] (N, 4)), cached until changed."""
+        if self._arrays is None or self._arrays[0].size != len(self.t):
+            self._arrays = (np.fromiter(self.t, np.int64, len(self.t)),
+                            np.array(self.xy, float).reshape(-1, 4))
+        return self._arrays
 
 
 def huber(x: np.ndarray, k: float) -> np.ndarray:
@@ -217,6 +247,8 @@ class IdentityFusion:
         self._held: dict[str, int] = {}  # beacon -> track of the current match
         self._silent: dict[int, str] = {}  # track -> its matched beacon that went silent
         self._released: dict[tuple[str, int], int] = {}  # ended match -> end stamp
+        self._score_cache: dict[tuple[str, int], tuple[tuple, PairScore | None]] = {}
+        self._lost: dict[str, int] = {}  # beacon -> when its matched track ended
         self._last_sighting_ns: int | None = None
         # beacon -> (learned bias dB, seconds of confident matching behind it)
         self._bias: dict[str, tuple[float, float]] = {}
@@ -252,7 +284,6 @@ class IdentityFusion:
 
     def _add_tracks(self, tracks: Sequence[TrackObs], stamp_ns: int,
                     antenna_xy: tuple[float, float]) -> None:
-        dz = self.cfg.antenna_height_above_beacon_m
         ax, ay = antenna_xy
         for tr in tracks:
             s = self._tracks.get(tr.track_id)
@@ -261,19 +292,23 @@ class IdentityFusion:
             if s.t and stamp_ns <= s.t[-1]:
                 continue  # repeated or out-of-order revolution
             s.t.append(int(stamp_ns))
-            s.d.append(math.sqrt((tr.x_m - ax) ** 2 + (tr.y_m - ay) ** 2 + dz * dz))
+            s.xy.append((tr.x_m, tr.y_m, ax, ay))
+            s._arrays = None
             s.cls = tr.object_class
 
     def _trim(self, stamp_ns: int, live: set[int]) -> None:
         horizon = stamp_ns - int((self.cfg.window_s + 1.0) * 1e9)
         for tid in list(self._tracks):
             if tid not in live:
-                del self._tracks[tid]  # the tracker ended it: its history means nothing now
+                del self._tracks[tid]
+                for k in [k for k in self._score_cache if k[1] == tid]:
+                    del self._score_cache[k]  # the tracker ended it: its history means nothing now
                 continue
             s = self._tracks[tid]
             while s.t and s.t[0] < horizon:
                 s.t.popleft()
-                s.d.popleft()
+                s.xy.popleft()
+                s._arrays = None
         for key in list(self._beacons):
             s = self._beacons[key]
             while s.t and s.t[0] < horizon:
@@ -290,17 +325,55 @@ class IdentityFusion:
         return (t[keep], np.fromiter(s.rss, float, len(s.rss))[keep],
                 np.fromiter(s.tx, float, len(s.tx))[keep])
 
-    def _n_eff(self, t: np.ndarray) -> float:
-        if t.size == 0:
-            return 0.0
-        span_s = (t[-1] - t[0]) * 1e-9
-        return float(min(t.size, 1.0 + span_s / self.cfg.decorrelation_s))
+    def _weights(self, t: np.ndarray) -> np.ndarray:
+        """Evidence weight per sighting: one closer than decorrelation_s counts less."""
+        w = np.ones(t.size)
+        if t.size > 1:
+            w[1:] = np.minimum(np.diff(t) * 1e-9 / self.cfg.decorrelation_s, 1.0)
+        return w
+
+    def expected_loss_db(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """
+        Path loss + body loss (dB) the track predicts at sighting times ``t``.
+
+        The tag is worn on the body: when the worker walks away from the machine the body is
+        between tag and antenna (``body_loss_db``), walking towards it there is none; standing,
+        the last walking heading is kept, and before any walking half of it is expected.
+        """
+        cfg = self.cfg
+        tf, ts = tt.astype(float), t.astype(float)
+        x, y = np.interp(ts, tf, xy[:, 0]), np.interp(ts, tf, xy[:, 1])
+        ax, ay = np.interp(ts, tf, xy[:, 2]), np.interp(ts, tf, xy[:, 3])
+        dz = cfg.antenna_height_above_beacon_m
+        d = np.sqrt((x - ax) ** 2 + (y - ay) ** 2 + dz * dz)
+        loss = 10.0 * cfg.path_loss_exponent * np.log10(np.maximum(d, 0.1))
+        if cfg.body_loss_db <= 0.0:
+            return loss
+        h = 0.5 * cfg.heading_window_s * 1e9
+        lo, hi = np.maximum(ts - h, tf[0]), np.minimum(ts + h, tf[-1])
+        span = np.maximum((hi - lo) * 1e-9, 1e-3)
+        vx = (np.interp(hi, tf, xy[:, 0]) - np.interp(lo, tf, xy[:, 0])) / span
+        vy = (np.interp(hi, tf, xy[:, 1]) - np.interp(lo, tf, xy[:, 1])) / span
+        speed = np.hypot(vx, vy)
+        to_rx = np.hypot(ax - x, ay - y)
+        cos_off = (vx * (ax - x) + vy * (ay - y)) / np.maximum(speed * to_rx, 1e-9)
+        off = np.arccos(np.clip(cos_off, -1.0, 1.0))
+        u = np.clip((off - math.pi / 3) / (math.pi / 3), 0.0, 1.0)
+        walking = speed >= cfg.walking_speed_mps
+        blocked = np.where(walking, u * u * (3 - 2 * u), 0.5)
+        # A worker who stopped most likely still faces the way they walked (until they walk
+        # again); the relative bearing is kept, so the swinging antenna is accounted for.
+        last = np.maximum.accumulate(np.where(walking, np.arange(ts.size), -1))
+        stopped = ~walking & (last >= 0)
+        blocked[stopped] = blocked[last[stopped]]
+        return loss + cfg.body_loss_db * blocked
 
     def score(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
-              track: _TrackSeries, prior: tuple[float, float] = (0.0, 0.0)) -> PairScore | None:
+              track: _TrackSeries, prior: tuple[float, float] | None = None
+              ) -> PairScore | None:
         """Fit of a beacon window to a track; None without enough co-observation."""
         cfg = self.cfg
-        tt = np.fromiter(track.t, np.int64, len(track.t))
+        tt, xy = track.arrays()
         if tt.size < 2:
             return None
         inside = (t >= tt[0]) & (t <= tt[-1])
@@ -314,22 +387,62 @@ class IdentityFusion:
         t_ok = t_in[ok]
         if (t_ok[-1] - t_ok[0]) * 1e-9 < cfg.min_overlap_s:
             return None
-        d = np.interp(t_ok.astype(float), tt.astype(float), np.fromiter(track.d, float))
-        predicted = tx[inside][ok] - 10.0 * cfg.path_loss_exponent * np.log10(
-            np.maximum(d, 0.1))
+        predicted = tx[inside][ok] - self.expected_loss_db(tt, xy, t_ok)
         r = rss[inside][ok] - predicted
-        n_eff = self._n_eff(t_ok)
-        # MAP bias under N(mu, sigma_b^2) with the median as the robust location; mu/sigma_b
-        # are the tag's learned bias once it has been matched for a while, else 0 / wide.
-        mu, learned_s = prior
-        w = min(learned_s / self.cfg.bias_learning_s, 1.0)
-        sigma_b = cfg.bias_sigma_db + w * (cfg.learned_bias_sigma_db - cfg.bias_sigma_db)
-        shrink = n_eff / (n_eff + (cfg.rssi_sigma_db / sigma_b) ** 2)
-        bias = mu + (float(np.median(r)) - mu) * shrink
-        loss = np.minimum(huber((r - bias) / cfg.rssi_sigma_db, cfg.huber_k), cfg.loss_cap)
-        # The bias prior's cost, spread over the samples so the mean stays per-sample.
-        prior_cost = 0.5 * ((bias - mu) / sigma_b) ** 2 / n_eff
-        return PairScore(int(r.size), float(loss.mean()) + prior_cost, bias)
+        w = self._weights(t_ok)
+        # The track hypothesis: residuals around a tag bias with the learned (or default)
+        # prior; the alternative "not tracked": the beacon's own level, constant, anywhere on
+        # the site. A track wins by predicting the level and, above all, the trend.
+        mu, learned_s = prior if prior is not None else (cfg.bias_prior_db, 0.0)
+        a = min(learned_s / cfg.bias_learning_s, 1.0)
+        sigma_b = cfg.bias_sigma_db + a * (cfg.learned_bias_sigma_db - cfg.bias_sigma_db)
+        bias, c_track, mean_loss = self._robust_fit(r, w, mu, sigma_b)
+        _, c_free, _ = self._robust_fit(rss[inside][ok] - tx[inside][ok], w,
+                                        cfg.no_track_level_db, cfg.no_track_level_sigma_db)
+        cost = c_track - c_free - cfg.tagged_track_llr
+        return PairScore(int(r.size), mean_loss, bias, cost)
+
+    def _cached_score(self, key: str, tid: int, t: np.ndarray, rss: np.ndarray,
+                      tx: np.ndarray, prior: tuple[float, float] | None) -> PairScore | None:
+        """
+        :meth:`score`, reused while neither the window nor the prior changed.
+
+        A pair's score only depends on the track at the sighting times, so once the track
+        runs past the last sighting (plus half the heading window) it is final.
+        """
+        track = self._tracks[tid]
+        tt, _ = track.arrays()
+        if t.size == 0 or tt.size == 0:
+            return None
+        k = (int(t[0]), int(t[-1]), int(t.size), int(tt[0]), prior)
+        hit = self._score_cache.get((key, tid))
+        if hit is not None and hit[0] == k:
+            return hit[1]
+        sc = self.score(t, rss, tx, track, prior)
+        if tt[-1] >= t[-1] + 0.5 * self.cfg.heading_window_s * 1e9:
+            self._score_cache[(key, tid)] = (k, sc)
+        return sc
+
+    def _robust_fit(self, r: np.ndarray, w: np.ndarray, mu: float,
+                    sigma_prior: float) -> tuple[float, float, float]:
+        """
+        Robust MAP offset of residuals ``r`` under N(mu, sigma_prior^2).
+
+        Returns (offset, cost in nats: weighted Huber loss + prior + Occam factor of the
+        fitted offset, mean loss per sighting).
+        """
+        cfg = self.cfg
+        sig2, prec = cfg.rssi_sigma_db ** 2, 1.0 / sigma_prior ** 2
+        off = float(np.median(r))
+        for _ in range(3):  # IRLS of the Huber loss with the Gaussian prior
+            z = np.abs(r - off) / cfg.rssi_sigma_db
+            h = w * np.minimum(1.0, cfg.huber_k / np.maximum(z, 1e-9))
+            off = float((np.sum(h * r) / sig2 + mu * prec) / (np.sum(h) / sig2 + prec))
+        loss = huber((r - off) / cfg.rssi_sigma_db, cfg.huber_k)
+        n_eff = float(w.sum())
+        wl = float(np.sum(w * loss))
+        cost = wl + 0.5 * (off - mu) ** 2 * prec + 0.5 * math.log1p(n_eff * sigma_prior ** 2 / sig2)
+        return off, cost, wl / n_eff
 
     # --- the update -----------------------------------------------------------------------
     def update(self, tracks: Sequence[TrackObs], stamp_ns: int,
@@ -356,30 +469,47 @@ class IdentityFusion:
         self._released = {k: v for k, v in self._released.items() if stamp_ns - v < hold_ns}
         blocked_beacons = {b for b, _ in self._released}
         blocked_tracks = {t for _, t in self._released}
-        for b in [b for b, tid in self._held.items()
-                  if tid not in self._tracks or b not in self._beacons]:
-            del self._held[b]
+        for b, tid in list(self._held.items()):
+            if tid not in self._tracks or b not in self._beacons:
+                del self._held[b]
+                if tid not in self._tracks:
+                    self._lost[b] = stamp_ns  # the worker left the view or is occluded
+        lost_ns = int(cfg.lost_track_s * 1e9)
+        self._lost = {b: v for b, v in self._lost.items() if stamp_ns - v < lost_ns}
         cand_tracks = [t.track_id for t in tracks if t.object_class in cfg.candidate_classes]
         nb, nk = len(live_beacons), len(cand_tracks)
+        # Costs are nats against "not tracked" (the diagonal block on the right, 0 unless the
+        # beacon's track just ended): the assignment maximises the joint likelihood.
         cost = np.full((nb, nk + nb), _BIG)
-        n_eff = np.zeros(nb)
-        fits = np.zeros((nb, nk), bool)
+        pair_cost = np.full((nb, nk), _BIG)
         biases = np.zeros((nb, nk))
         for i, key in enumerate(live_beacons):
             t, rss, tx = self._beacon_window(self._beacons[key], stamp_ns)
-            n_eff[i] = self._n_eff(t)
-            cost[i, nk + i] = cfg.no_track_cost  # "this beacon has no track"
-            prior = self._bias.get(key, (0.0, 0.0))
+            lost = self._lost.get(key)
+            cost[i, nk + i] = 0.0 if lost is None else -cfg.lost_track_bonus_llr * (
+                1.0 - (stamp_ns - lost) / max(lost_ns, 1))
+            prior = self._bias.get(key)
+            if prior is not None:  # quantised: scores stay cached while it barely moves
+                prior = (round(prior[0], 1), float(min(round(prior[1]), cfg.bias_learning_s)))
             for j, tid in enumerate(cand_tracks):
-                sc = self.score(t, rss, tx, self._tracks[tid], prior)
+                sc = self._cached_score(key, tid, t, rss, tx, prior)
                 if sc is None or sc.mean_loss > cfg.max_cost:
                     continue
-                fits[i, j] = True
                 biases[i, j] = sc.bias_db
-                c = sc.mean_loss
-                if self._held.get(key) == tid:
-                    c -= cfg.hold_bonus_llr
-                cost[i, j] = c
+                pair_cost[i, j] = sc.cost
+                cost[i, j] = sc.cost - (cfg.hold_bonus_llr if self._held.get(key) == tid
+                                        else 0.0)
+        # A track MATCHED to beacon B stays B's while B's own evidence for it holds: another
+        # beacon fitting it slightly better (a lost worker's beacon, say) cannot take it.
+        col = {tid: j for j, tid in enumerate(cand_tracks)}
+        row = {key: i for i, key in enumerate(live_beacons)}
+        for b, tid in self._held.items():
+            i, j = row.get(b), col.get(tid)
+            if i is not None and j is not None and pair_cost[i, j] < 0.0:
+                keep = cost[i, j]
+                cost[:, j] = _BIG
+                cost[i, j] = keep
+        fits = pair_cost < 0.0
         status: dict[int, Identity] = {}
         beacon_status: dict[str, str] = {}
         if nb:
@@ -396,13 +526,14 @@ class IdentityFusion:
                 forbidden = cost.copy()
                 forbidden[i, j] = _BIG
                 r2, c2 = linear_sum_assignment(forbidden)
-                # Per-sample cost difference x this beacon's independent samples: an LLR.
-                margin = float(forbidden[r2, c2].sum() - best) * n_eff[i]
+                # How much less likely the best explanation without this pair is: an LLR.
+                margin = float(forbidden[r2, c2].sum() - best)
                 tid = cand_tracks[j]
                 held = self._held.get(key) == tid
                 switching = not held and (key in blocked_beacons or tid in blocked_tracks)
                 if margin >= (cfg.keep_llr if held else cfg.match_llr) and not switching:
                     matched[key] = tid
+                    self._lost.pop(key, None)
                     self._learn_bias(key, float(biases[i, j]), stamp_ns)
                     conf = 1.0 / (1.0 + math.exp(-min(margin, 50.0)))
                     w = self._beacons[key].worker

@@ -36,6 +36,7 @@ class Person:
     visible: Callable[[float], bool] = lambda t: True  # in the LiDAR's view and tracked
     bias_db: float = 0.0  # the tag's calibration error
     track_id: int = 0  # set by the scenario (a new id after each view gap)
+    heading: float | None = None  # last walking direction (body blocking of the tag)
 
 
 @dataclass
@@ -45,6 +46,7 @@ class Noise:
     rssi_sigma_db: float = 4.0
     shadow_prob: float = 0.05  # chance an advertisement is body-shadowed
     shadow_db: float = 12.0
+    body_loss_db: float = 8.0  # tag in a front pocket, worker facing away from the antenna
     advert_period_s: float = 0.3  # scanner receives one advertisement per ~period ...
     loss_prob: float = 0.5  # ... of which this share is lost (kernel de-dup, scan windows)
     track_sigma_m: float = 0.1
@@ -90,6 +92,8 @@ def run(sc: Scenario, cfg: FusionConfig | None = None, seed: int = 0) -> Trace:
     rng = np.random.default_rng(seed)
     fusion = IdentityFusion(cfg or FusionConfig(), registry_for(sc.people))
     nz = sc.noise
+    for p in sc.people:
+        p.heading = None
     # Pre-draw each tag's sighting times.
     sightings: list[tuple[float, Person]] = []
     for p in sc.people:
@@ -113,9 +117,9 @@ def run(sc: Scenario, cfg: FusionConfig | None = None, seed: int = 0) -> Trace:
             ts, p = sightings[k]
             x, y = p.path(ts)
             ax, ay = sc.antenna(ts)
-            d = math.sqrt((x - ax) ** 2 + (y - ay) ** 2 + 1.0)
+            d = math.sqrt((x - ax) ** 2 + (y - ay) ** 2 + 1.5 ** 2)
             rssi = nz.tx_power_dbm - 20 * math.log10(d) + p.bias_db + rng.normal(
-                0, nz.rssi_sigma_db)
+                0, nz.rssi_sigma_db) - nz.body_loss_db * _blocked(p, ts, (ax, ay))
             if rng.random() < nz.shadow_prob:
                 rssi -= nz.shadow_db
             fusion.add_sighting(beacon_of(p), t0_ns + int(ts * 1e9), round(rssi),
@@ -141,6 +145,25 @@ def run(sc: Scenario, cfg: FusionConfig | None = None, seed: int = 0) -> Trace:
                              for tid, i in res.tracks.items()})
         trace.beacons.append({b.beacon: b.status for b in res.beacons})
     return trace
+
+
+def _blocked(p: Person, t: float, antenna: tuple[float, float]) -> float:
+    """
+    Body blocking 0..1 of a person's tag (as the simulator models it).
+
+    Heading: the walking direction, kept while standing (the last one, or facing the antenna
+    before the first step).
+    """
+    x0, y0 = p.path(t - 0.5)
+    x1, y1 = p.path(t + 0.5)
+    x, y = p.path(t)
+    to_rx = math.atan2(antenna[1] - y, antenna[0] - x)
+    if math.hypot(x1 - x0, y1 - y0) >= 0.3:
+        p.heading = math.atan2(y1 - y0, x1 - x0)
+    heading = to_rx if p.heading is None else p.heading
+    off = abs(math.remainder(to_rx - heading, 2 * math.pi))
+    u = min(max((off - math.pi / 3) / (math.pi / 3), 0.0), 1.0)
+    return u * u * (3 - 2 * u)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,196 @@
+"""
+Identity fusion on the simulator's beacon streams with truth tracks (no ROS).
+
+For each scenario the simulator gives, per revolution, the workers' true positions and whether
+the LiDAR sees them (``visible``, from casting every ``--vis-every`` revolutions), the receiver
+antenna's position, and its iBeacon advertisements. Tracks are the visible workers (id kept
+through occlusions up to ``--coast-s`` like the tracker's occlusion hold, at the last seen
+position; a new id after longer gaps), with centroid noise; the advertisements go through the
+scanner's own :class:`SightingProcessor` (iBeacon parsing, registry, TxPower) into
+:class:`IdentityFusion`, exactly as the nodes chain them. Scored like the scorecard
+(``evaluation.scorecard.score_identity``): per worker from its first tracked revolution,
+accuracy after 15 s (correct share of tracked time; ``precision``: of MATCHED time), time to
+first correct label (never correct: its whole tracked time), label flips, and the seconds an
+untagged person carried a worker's name.
+
+Usage: python bench/bench_fusion_sim.py [--scenarios fixed_site backhoe_swing crowded]
+[--seeds 0 1] (seed None = the scenario's own). Visibility casting is slow (~0.13 s per
+revolution), so the streams are cached in $TMPDIR/cw_fusion_sim (``--no-cache`` to recompute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pickle
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from ros_cw_safety import contract
+from ros_cw_safety.ble.ranging import RangingConfig
+from ros_cw_safety.ble.registry import WorkerRegistry
+from ros_cw_safety.ble.sightings import SightingProcessor
+from ros_cw_safety.fusion.identity import FusionConfig, IdentityFusion, TrackObs
+from ros_cw_safety.rosenv import config_dir
+from ros_cw_safety.sim import Simulator, load_scenario
+
+T0_NS = 1_700_000_000 * 10**9
+
+
+def streams(name: str, seed: int | None, vis_every: int, cache: bool) -> dict:
+    """Per-revolution worker truth + receiver position, and the advertisements."""
+    path = Path(tempfile.gettempdir()) / 'cw_fusion_sim' / f'{name}_{seed}_{vis_every}.pkl'
+    if cache and path.exists():
+        return pickle.loads(path.read_bytes())
+    sim = Simulator(load_scenario(name), seed=seed, t0_ns=T0_NS)
+    n = sim.n_revolutions()
+    revs = []
+    visible: dict[str, bool] = {}
+    for k in range(n):
+        if k % vis_every == 0:
+            rec = sim.revolution_index(k).truth
+            visible = {o['object_id']: o['visible'] for o in rec['objects']
+                       if o['class'] == 'worker'}
+        else:
+            rec = sim.scene_truth(k)
+        t_s = (rec['stamp_ns'] - T0_NS) / 1e9
+        rx = sim._receiver_at(t_s)
+        revs.append((rec['stamp_ns'], (float(rx[0]), float(rx[1])),
+                     [(o['object_id'], o['worker_id'], o['beacon'], o['x_m'], o['y_m'],
+                       visible.get(o['object_id'], False))
+                      for o in rec['objects'] if o['class'] == 'worker']))
+    out = {'revs': revs, 'adverts': sim.advertisements(0.0, n * sim.revolution_s)}
+    if cache:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(pickle.dumps(out))
+    return out
+
+
+def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
+        seed: int) -> dict:
+    """Drive fusion through one stream; scorecard-like numbers."""
+    rng = np.random.default_rng(seed)
+    registry = WorkerRegistry.load(config_dir() / 'workers.yaml')
+    scanner = SightingProcessor(registry, RangingConfig())
+    fusion = IdentityFusion(cfg, registry)
+    adverts = data['adverts']
+    k = 0
+    next_id = 1
+    track_of: dict[str, int] = {}
+    last_seen: dict[str, tuple[int, float, float]] = {}
+    first_seen: dict[str, int] = {}
+    first_right: dict[str, int] = {}
+    last_obs: dict[str, int] = {}
+    last_label: dict[str, str] = {}
+    n = ok = matched = matched_ok = flips = 0
+    untagged_named_s = 0.0
+    wrong: dict[str, float] = {}
+    secs = 0.0
+    for stamp, antenna, workers in data['revs']:
+        while k < len(adverts) and adverts[k]['stamp_ns'] <= stamp:
+            a = adverts[k]
+            md = {int(c): bytes.fromhex(h) for c, h in a['manufacturer_data'].items()}
+            s = scanner.process(a['stamp_ns'], a['address'], a['rssi'], md)
+            if s is not None:
+                fusion.add_sighting(s.beacon, s.stamp_ns, s.rssi_dbm, s.tx_power_dbm,
+                                    s.distance_m)
+            k += 1
+        tracks, who = [], {}
+        for oid, _wid, _b, x, y, vis in workers:
+            if vis:
+                if oid not in track_of:
+                    track_of[oid] = next_id
+                    next_id += 1
+                last_seen[oid] = (stamp, x, y)
+            elif oid in track_of and (stamp - last_seen[oid][0]) * 1e-9 > coast_s:
+                del track_of[oid]  # the tracker dropped it; a new id when seen again
+            if oid in track_of:
+                _, lx, ly = last_seen[oid]
+                tid = track_of[oid]
+                tracks.append(TrackObs(tid, lx + rng.normal(0, track_sigma_m),
+                                       ly + rng.normal(0, track_sigma_m), 'worker'))
+                who[tid] = oid
+        t0 = time.perf_counter()
+        res = fusion.update(tracks, stamp, antenna)
+        secs += time.perf_counter() - t0
+        truth = {oid: (wid, b) for oid, wid, b, *_ in workers}
+        for tid, oid in who.items():
+            ident = res.tracks[tid]
+            carried = (ident.worker.worker_id if ident.status == contract.IDENTITY_MATCHED
+                       and ident.worker else '')
+            wid, beacon = truth[oid]
+            if not beacon or not wid:
+                untagged_named_s += 0.1 if carried else 0.0
+                continue
+            first_seen.setdefault(oid, stamp)
+            last_obs[oid] = stamp
+            right = carried == wid
+            if right:
+                first_right.setdefault(oid, stamp)
+            if carried and not right:
+                wrong[f'{wid}->{carried}'] = wrong.get(f'{wid}->{carried}', 0.0) + 0.1
+            if carried:
+                if last_label.get(oid) and last_label[oid] != carried:
+                    flips += 1
+                last_label[oid] = carried
+            if (stamp - first_seen[oid]) * 1e-9 >= 15.0:
+                n += 1
+                ok += right
+                matched += bool(carried)
+                matched_ok += right
+    ttfc = {w: (first_right[w] - first_seen[w]) * 1e-9 for w in first_right}
+    ttfc.update({w: (last_obs[w] - first_seen[w]) * 1e-9 + 0.1 for w in first_seen
+                 if w not in first_right})
+    return {'accuracy': ok / n if n else float('nan'),
+            'precision': matched_ok / matched if matched else float('nan'),
+            'ttfc': ttfc, 'flips': flips, 'untagged_named_s': untagged_named_s,
+            'wrong_s': {k: round(v, 1) for k, v in wrong.items()},
+            'never': sorted(w for w in first_seen if w not in first_right),
+            'update_ms': 1e3 * secs / max(1, len(data['revs']))}
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument('--scenarios', nargs='+', default=['fixed_site', 'backhoe_swing', 'crowded'])
+    p.add_argument('--seeds', nargs='+', default=['none'],
+                   help="simulator seeds ('none': the scenario's own)")
+    p.add_argument('--vis-every', type=int, default=5, help='cast visibility every N revs')
+    p.add_argument('--coast-s', type=float, default=4.0)
+    p.add_argument('--track-sigma-m', type=float, default=0.05)
+    p.add_argument('--no-cache', action='store_true')
+    p.add_argument('--set', action='append', default=[], metavar='FIELD=VALUE',
+                   help='FusionConfig override, e.g. --set match_llr=5')
+    p.add_argument('--verbose', action='store_true', help='per-worker times to first correct')
+    args = p.parse_args()
+    cfg = FusionConfig(**{k: type(getattr(FusionConfig(), k))(v) for k, v in (
+        kv.split('=', 1) for kv in args.set)})
+    for name in args.scenarios:
+        accs, precs, ttfcs, flips, named, never, ms = [], [], [], 0, 0.0, [], []
+        for sd in args.seeds:
+            seed = None if sd == 'none' else int(sd)
+            data = streams(name, seed, args.vis_every, not args.no_cache)
+            r = run(data, cfg, args.coast_s, args.track_sigma_m, seed or 0)
+            accs.append(r['accuracy'])
+            precs.append(r['precision'])
+            ttfcs += list(r['ttfc'].values())
+            flips += r['flips']
+            named += r['untagged_named_s']
+            never += r['never']
+            ms.append(r['update_ms'])
+            if args.verbose:
+                print(f'  {name} seed={sd}: ' + ' '.join(
+                    f'{w}={v:.1f}' for w, v in sorted(r['ttfc'].items()))
+                      + f' wrong_s={r["wrong_s"]}')
+        print(f'{name}: seeds={len(args.seeds)} accuracy={np.nanmean(accs):.3f} '
+              f'(min {np.nanmin(accs):.3f}) precision={np.nanmean(precs):.3f} '
+              f'ttfc_median={np.median(ttfcs):.1f}s flips={flips} '
+              f'untagged_named_s={named:.1f} never_correct={never} '
+              f'update_ms={np.mean(ms):.2f}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    os.environ.setdefault('PYTHONHASHSEED', '0')
+    raise SystemExit(main())
