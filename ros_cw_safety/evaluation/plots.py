@@ -162,6 +162,9 @@ def plot_alert_timeline(truth: sc.Truth, rec: sc.Recording, path: str | Path,
     ax2.set_yticks(list(_LEVEL_Y.values()))
     ax2.set_yticklabels(list(_LEVEL_Y.keys()), fontsize=8)
     ax2.set_ylim(-0.5, 3.5)
+    # The graph reports (FAULT: no sensor yet) before the first revolution; show the run only.
+    t_end = (int(truth.stamps[-1]) - t0) / 1e9 + period_s
+    ax2.set_xlim(-1.0, t_end + 1.0)
     ax2.set_xlabel('time since the first revolution [s]')
     ax2.set_title('alerts: overall level (by receive time)', fontsize=10)
     for ax in (ax1, ax2):
