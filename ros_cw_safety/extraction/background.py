@@ -16,6 +16,14 @@ static, unless a confident worker (upright, on several rings) stood on that grou
 ``agent_memory_s``: the map keeps, per ground column, when an agent was last there. So a cone
 or a rope is static after a few seconds, but a person who walked in and crouched to work stays
 a worker however long he stays down.
+
+A swinging scanner's lowest laser cuts a rope between posts at a different point in every
+revolution, so no voxel of it is occupied for long: the static voxels never see it. The map
+keeps a second, thin-object memory per ground column (when a one-ring hit last landed there);
+a one-ring weak candidate whose line is continued by remembered thin hits over more than a
+person's width (a rope, a rail, a barrier tape) is static. A crouching person's own hits pile
+up around him, not along a line beyond him, and a person who walked in upright is protected by the
+agent memory as above.
 """
 
 from __future__ import annotations
@@ -35,6 +43,9 @@ class StaticMap:
         self._score = np.zeros(n, dtype=np.float32)
         self._last_s = np.zeros(n, dtype=np.float32)
         self._agent_s = np.full(self._nxy * self._nxy, -np.inf, dtype=np.float32)
+        self._thin_s = np.full(self._nxy * self._nxy, -np.inf, dtype=np.float32)
+        # Where confident workers' centroids were (odom x, y, time s): finer than the columns.
+        self._agent_xyt = np.zeros((0, 3), dtype=np.float32)
         self._t0_ns: int | None = None
         self._prev_ns: int | None = None
         tau = cfg.time_constant_s
@@ -45,6 +56,8 @@ class StaticMap:
         self._score[:] = 0.0
         self._last_s[:] = 0.0
         self._agent_s[:] = -np.inf
+        self._thin_s[:] = -np.inf
+        self._agent_xyt = np.zeros((0, 3), dtype=np.float32)
         self._t0_ns = self._prev_ns = None
 
     def _index(self, xyz_odom: np.ndarray) -> np.ndarray:
@@ -89,6 +102,66 @@ class StaticMap:
         ok = col >= 0
         out[ok] = self._now_s(stamp_ns) - self._agent_s[col[ok]] <= self.cfg.agent_memory_s
         return out
+
+    def mark_agent_centres(self, xy_odom: np.ndarray, stamp_ns: int) -> None:
+        """Remember where confident workers' centroids (K, 2) in odom are now."""
+        now = self._now_s(stamp_ns)
+        keep = self._agent_xyt[:, 2] >= now - self.cfg.agent_memory_s
+        new = np.column_stack([xy_odom, np.full(xy_odom.shape[0], now)]).astype(np.float32)
+        self._agent_xyt = np.vstack([self._agent_xyt[keep], new])
+
+    def agent_near(self, xy_odom: np.ndarray, stamp_ns: int, radius_m: float) -> bool:
+        """A confident worker's centroid was within ``radius_m`` of ``xy_odom`` (2,)."""
+        a = self._agent_xyt
+        if a.shape[0] == 0:
+            return False
+        near = np.hypot(a[:, 0] - xy_odom[0], a[:, 1] - xy_odom[1]) <= radius_m
+        return bool(np.any(near & (a[:, 2] >= self._now_s(stamp_ns) - self.cfg.agent_memory_s)))
+
+    def mark_thin(self, xyz_odom: np.ndarray, stamp_ns: int) -> None:
+        """Remember one-ring hits (points (N, 3) in odom) of this revolution."""
+        col = self._column(xyz_odom)
+        self._thin_s[col[col >= 0]] = self._now_s(stamp_ns)
+
+    def on_thin_line(self, xy_odom: np.ndarray, stamp_ns: int) -> bool:
+        """
+        A candidate at ``xy_odom`` (2,) continues a line of remembered thin hits.
+
+        The hits within ``line_min_arm_m`` + 1.5 m (its own footprint, 0.6 m, left out) must
+        lie within ``line_max_offset_m`` rms of a line through it and reach at least
+        ``line_min_arm_m`` beyond it.
+        """
+        cfg = self.cfg
+        v = cfg.voxel_size_m
+        n = self._nxy
+        reach = cfg.line_min_arm_m + 1.5
+        w = int(np.ceil(reach / v))
+        cx = int(np.floor(xy_odom[0] / v)) + n // 2
+        cy = int(np.floor(xy_odom[1] / v)) + n // 2
+        x0, x1 = max(cx - w, 0), min(cx + w + 1, n)
+        y0, y1 = max(cy - w, 0), min(cy + w + 1, n)
+        if x0 >= x1 or y0 >= y1:
+            return False
+        block = self._thin_s.reshape(n, n)[x0:x1, y0:y1]
+        ix, iy = np.nonzero(self._now_s(stamp_ns) - block <= cfg.line_memory_s)
+        if ix.size < 3:
+            return False
+        d = np.stack([(ix + x0 - n // 2 + 0.5) * v - xy_odom[0],
+                      (iy + y0 - n // 2 + 0.5) * v - xy_odom[1]], axis=1)
+        r = np.hypot(d[:, 0], d[:, 1])
+        d = d[(r > 0.6) & (r <= reach)]
+        if d.shape[0] < 3:
+            return False
+        # The line through the candidate: principal axis of the hits about it.
+        _, vec = np.linalg.eigh(d.T @ d)
+        axis = vec[:, 1]
+        along = d @ axis
+        off = d @ np.array([-axis[1], axis[0]])
+        # One side suffices: the points where a swinging scanner's laser cuts a rope cover
+        # a stretch of it, and the candidates at the ends of that stretch have hits on
+        # their inner side only.
+        return bool(np.sqrt(np.mean(off * off)) <= cfg.line_max_offset_m
+                    and np.abs(along).max() >= cfg.line_min_arm_m)
 
     def _now_s(self, stamp_ns: int) -> float:
         if self._t0_ns is None:

@@ -249,6 +249,18 @@ class BackgroundConfig:
     static_fraction: float = field(
         default=0.6, metadata=meta('A candidate is static when this fraction of its voxels '
                                    'is.', min=0.05, max=1.0))
+    line_memory_s: float = field(
+        default=300.0, metadata=meta('Thin-object map: how long a one-ring hit (a rope, a '
+                                     'rail, a post top) is remembered.', min=0.0,
+                                     max=86400.0))
+    line_min_arm_m: float = field(
+        default=1.2, metadata=meta('A one-ring weak candidate is static when remembered thin '
+                                   'hits continue its line at least this far beyond it (a '
+                                   'rope seen at moving points from a swinging scanner).',
+                                   min=0.1, max=10.0))
+    line_max_offset_m: float = field(
+        default=0.3, metadata=meta('Largest rms distance of those hits from the line.',
+                                   min=0.02, max=2.0))
 
     def __post_init__(self) -> None:
         validate(self)

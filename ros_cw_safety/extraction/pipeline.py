@@ -32,6 +32,8 @@ _CLASS_LABEL[contract.CLASS_WORKER] = P.LABEL_WORKER
 _CLASS_LABEL[contract.CLASS_BUCKET] = P.LABEL_BUCKET
 _CLASS_LABEL[contract.CLASS_VEHICLE] = P.LABEL_VEHICLE
 _CLASS_LABEL[contract.CLASS_STATIC] = P.LABEL_STATIC
+# How far a worker's centroid moves when he crouches or kneels where he stood.
+_CROUCH_SHIFT_M = 0.45
 STAGES = ('range_image', 'ground', 'clustering', 'classify', 'background', 'total')
 
 
@@ -163,6 +165,18 @@ class Extractor:
                              cands.size) > 0
         static = (frac >= self.cfg.background.static_fraction) & ~confident \
             & ~(weak & recent)
+        # One-ring weak workers continuing a line of remembered thin hits: a rope. They are
+        # protected only by a confident worker's centroid close by (one who stood beside the
+        # rope marked the columns over it; one who crouched has his centroid where he stood).
+        one_ring = self._rings < 2
+        thin = one_ring & ~confident
+        ci = cid[has]
+        ph = pts[has]
+        for i in np.flatnonzero(weak & one_ring & ~static):
+            c = ph[ci == i].mean(axis=0)
+            if not smap.agent_near(c[:2], stamp_ns, _CROUCH_SHIFT_M) \
+                    and smap.on_thin_line(c[:2], stamp_ns):
+                static[i] = True
         cands['moving'] = np.where(static, 0, 1).astype(np.uint8)
         lift = static & ((cls == contract.CLASS_OTHER) | (cls == contract.CLASS_UNKNOWN)
                          | weak)
@@ -174,6 +188,14 @@ class Extractor:
         agent_pts = np.zeros(pts.shape[0], dtype=bool)
         agent_pts[has] = (worker & ~weak)[cid[has]]
         smap.mark_agents(pts[agent_pts], stamp_ns)
+        agents = np.flatnonzero(worker & ~weak)
+        if agents.size:
+            sums = np.stack([np.bincount(ci, ph[:, j], cands.size) for j in (0, 1)], axis=1)
+            nn = np.maximum(np.bincount(ci, minlength=cands.size), 1)[:, None]
+            smap.mark_agent_centres((sums / nn)[agents], stamp_ns)
+        thin_pts = np.zeros(pts.shape[0], dtype=bool)
+        thin_pts[has] = thin[cid[has]]
+        smap.mark_thin(pts[thin_pts], stamp_ns)
         return True
 
     def _labels(self, n: int, ri: RangeImage, gr: GroundResult, select: np.ndarray, cl,

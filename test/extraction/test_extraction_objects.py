@@ -97,3 +97,38 @@ def test_without_a_pose_a_moving_scanner_skips_the_static_map_and_reports_it() -
     assert np.all(res.candidates['moving'] == 1)
     res = ex.process(pts, 100_000_000, sensor_pose=np.eye(4))
     assert res.static_map_used
+
+
+def _thin_map():
+    from ros_cw_safety.extraction.background import StaticMap
+    from ros_cw_safety.extraction.config import BackgroundConfig
+
+    return StaticMap(BackgroundConfig(mode='odometry'))
+
+
+def test_a_one_ring_piece_continuing_a_line_of_earlier_thin_hits_is_a_rope() -> None:
+    # A swinging scanner's lowest laser cuts a rope along y = -7 at a new x each revolution.
+    smap = _thin_map()
+    for k, x in enumerate(np.linspace(-3.0, 0.0, 8)):
+        smap.mark_thin(np.array([[x, -7.0, -2.1], [x + 0.2, -7.02, -2.1]]), k * 100_000_000)
+    assert smap.on_thin_line(np.array([1.0, -7.0]), 900_000_000)
+    # Off the line (a crouching person 1.5 m from the rope) is not on it.
+    assert not smap.on_thin_line(np.array([1.0, -5.5]), 900_000_000)
+
+
+def test_a_crouching_workers_own_hits_do_not_make_a_line() -> None:
+    # One person crouching for a minute: his hits pile up within his own footprint.
+    smap = _thin_map()
+    rng = np.random.default_rng(0)
+    for k in range(600):
+        p = np.array([[6.0, 2.0, -1.0]]) + rng.normal(0, 0.15, (3, 3))
+        smap.mark_thin(p, k * 100_000_000)
+    assert not smap.on_thin_line(np.array([6.0, 2.0]), 600 * 100_000_000)
+
+
+def test_a_confident_workers_recent_position_is_remembered_finer_than_the_columns() -> None:
+    smap = _thin_map()
+    smap.mark_agent_centres(np.array([[1.4, -6.4]]), 0)
+    assert smap.agent_near(np.array([1.5, -6.7]), 10**9, 0.45)
+    assert not smap.agent_near(np.array([1.4, -7.0]), 10**9, 0.45)
+    assert not smap.agent_near(np.array([1.5, -6.7]), 400 * 10**9, 0.45)  # memory is 300 s

@@ -63,9 +63,6 @@ def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed
     assert s.worker_precision() >= 0.98, s.summary()
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'short of target: precision 0.59 (rope pieces at the lowest laser from '
-    'the swinging scanner)'))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_swinging_machine(
         backhoe_swing) -> None:
     s = backhoe_swing
