@@ -155,8 +155,14 @@ def lowest_beam_height(range_m: np.ndarray, sensor_height_m: np.ndarray | float)
 
 def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConfig,
              machine: MachineConfig, azimuth_resolution_deg: float,
-             sensor_height_m: float) -> None:
-    """Set ``object_class`` of the candidate table in place (geometry, then the bucket rule)."""
+             sensor_height_m: float, front_rows: tuple[int, int] | None = None) -> None:
+    """
+    Set ``object_class`` of the candidate table in place (geometry, then the bucket rule).
+
+    ``front_rows`` (bucket row, rest-of-front row; -1 where absent): the machine's front was
+    split off (clustering.front_split), so its far end is the bucket and the rest of it the
+    machine, instead of the closest-candidate rule.
+    """
     if cands.size == 0:
         return
     sx = cands['max_x'] - cands['min_x']
@@ -186,7 +192,12 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     cls[vehicle] = contract.CLASS_VEHICLE
     cls[worker] = contract.CLASS_WORKER
     cls[(rng > cfg.max_classify_range_m) & ~worker] = contract.CLASS_UNKNOWN
-    if machine.on_machine:
+    if front_rows is not None and front_rows[0] >= 0:
+        for r in front_rows:
+            if r >= 0:
+                cls[r] = contract.CLASS_OTHER
+        cls[front_rows[0]] = contract.CLASS_BUCKET
+    elif machine.on_machine:
         az = np.degrees(np.arctan2(cands['y'], cands['x']))
         off = (az - machine.arm_azimuth_deg + 180.0) % 360.0 - 180.0
         # A person in the arm's sector is never taken for the bucket (the bucket below the

@@ -12,6 +12,7 @@ ring spacing at their range.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,8 @@ _RING_SPACING_RAD = np.radians(2.0)
 _HALF_OFFSETS = np.array(
     [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
      if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
+_FRONT_MIN_LENGTH_M = 1.5
+_ARM_MAX_WIDTH_M = 0.35
 _BITS = 21
 _BIAS = 1 << (_BITS - 1)
 
@@ -153,3 +156,80 @@ def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: in
                        shape=(n, n))
     n2, comp = connected_components(graph, directed=False)
     return int(n2), comp.astype(np.int32)[vlabel]
+
+
+def front_split(xyz: np.ndarray, select: np.ndarray, ri: RangeImage, cfg: ClusteringConfig,
+                arm_azimuth_rad: float, offset_m: float, half_width_m: float,
+                reach_min_m: float, reach_max_m: float, bucket_size_m: float,
+                static: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """
+    The machine's front (boom, arm, bucket) seen by a scanner on the upper structure.
+
+    The front moves in a vertical plane fixed in the sensor frame (the scanner turns with the
+    cab): the corridor of ``half_width_m`` round it is region-grown alone, and the component
+    reaching in to the machine (its boom foot, nearer than ``reach_min_m``) is the front; its
+    points within ``bucket_size_m`` of its far end are the bucket. Otherwise the bucket, the
+    arm and the boom are one cluster with the machine (and with the truck it dumps into).
+    ``static`` (N,) points in static voxels (left out of the corridor). Returns (front points
+    (N,) bool, bucket points (N,) bool); both empty when no front.
+    """
+    n = select.shape[0]
+    none = np.zeros(n, dtype=bool)
+    c, s = np.cos(arm_azimuth_rad), np.sin(arm_azimuth_rad)
+    along = xyz[:, 0] * c + xyz[:, 1] * s
+    side = -xyz[:, 0] * s + xyz[:, 1] * c - offset_m
+    corridor = select & (np.abs(side) <= half_width_m) & (along >= -0.5) & (along <= reach_max_m)
+    if static is not None:
+        corridor &= ~static  # the truck it dumps into, a spoil heap: not the front
+    if np.count_nonzero(corridor) < 3:
+        return none, none
+    cl = cluster(xyz, corridor, ri, dataclasses.replace(cfg, merge_gap_m=-1.0))
+    a = along[cl.point_index]
+    near = np.full(cl.n_clusters, np.inf)
+    far = np.full(cl.n_clusters, -np.inf)
+    np.minimum.at(near, cl.label, a)
+    np.maximum.at(far, cl.label, a)
+    k = int(np.argmin(near))
+    # The lowest lasers pass over the boom foot: the front starts within 1 m beyond the
+    # bucket's closest reach, and it is long (boom and arm; a person is not).
+    if near[k] > reach_min_m + 1.0 or far[k] - near[k] < _FRONT_MIN_LENGTH_M:
+        return none, none
+    front_idx = cl.point_index[cl.label == k]
+    tip = xyz[front_idx[int(np.argmax(along[front_idx]))]]
+    d = np.linalg.norm(xyz[front_idx] - tip, axis=1)
+    # From the far end inwards, the bucket is as wide as it is (0.6-1 m), the arm is a beam:
+    # the bucket ends at the first slice (of 0.15 m, by distance from the tip) that is narrow.
+    near_tip = d <= bucket_size_m
+    sl = (d[near_tip] / 0.15).astype(np.int64)
+    sd = side[front_idx[near_tip]]
+    n_sl = int(sl.max()) + 1
+    lo = np.full(n_sl, np.inf)
+    hi = np.full(n_sl, -np.inf)
+    np.minimum.at(lo, sl, sd)
+    np.maximum.at(hi, sl, sd)
+    narrow = np.flatnonzero((hi - lo < _ARM_MAX_WIDTH_M) & (np.arange(n_sl) >= 2))
+    end = 0.15 * narrow[0] if narrow.size else bucket_size_m
+    front = none.copy()
+    front[front_idx] = True
+    bucket = none.copy()
+    bucket[front_idx[d <= end]] = True
+    return front, bucket
+
+
+def append_front(cl: Clusters, xyz: np.ndarray, front: np.ndarray, bucket: np.ndarray,
+                 voxel_size_m: float) -> tuple[Clusters, int]:
+    """``cl`` plus two clusters: the bucket and the rest of the front (returns the bucket's)."""
+    idx = np.flatnonzero(front)
+    lab = np.where(bucket[idx], 0, 1).astype(np.int64)
+    keys = voxel_keys(xyz[idx].astype(np.float64), voxel_size_m) * 2 + lab
+    ukeys, inverse = np.unique(keys, return_inverse=True)
+    k0, v0 = cl.n_clusters, cl.voxel_label.shape[0]
+    out = Clusters(point_index=np.concatenate([cl.point_index, idx]),
+                   label=np.concatenate([cl.label, (lab + k0).astype(np.int32)]),
+                   point_voxel=np.concatenate([cl.point_voxel,
+                                               inverse.reshape(-1).astype(np.int32) + v0]),
+                   voxel_label=np.concatenate([cl.voxel_label,
+                                               (ukeys % 2 + k0).astype(np.int32)]),
+                   voxel_keys=np.concatenate([cl.voxel_keys, ukeys // 2]),
+                   n_clusters=k0 + 2)
+    return out, k0

@@ -212,6 +212,19 @@ class MachineConfig:
     reach_max_m: float = field(
         default=10.0, metadata=meta('The machine\'s reach from the sensor (horizontal).',
                                     min=0.5, max=50.0))
+    front_offset_m: float = field(
+        default=0.0, metadata=meta('Sideways offset (left +) of the boom\'s vertical plane '
+                                   'from the sensor, in the sensor frame.', min=-10.0,
+                                   max=10.0))
+    front_half_width_m: float = field(
+        default=0.0, metadata=meta('Half-width of the corridor round the boom plane that '
+                                   'holds the front (boom, arm, bucket), e.g. 0.6; 0 (default, '
+                                   'the split is not yet accurate enough): the front is not '
+                                   'split and the closest candidate in the sector is the '
+                                   'bucket.', min=0.0, max=5.0))
+    bucket_size_m: float = field(
+        default=0.9, metadata=meta('Front points within this of the front\'s far end are '
+                                   'the bucket.', min=0.2, max=5.0))
 
     def __post_init__(self) -> None:
         validate(self)

@@ -22,7 +22,7 @@ from ros_cw_safety import contract
 from ros_cw_safety import points as P
 from ros_cw_safety.extraction.background import StaticMap, transform
 from ros_cw_safety.extraction.classify import GroundLookup, candidates, classify
-from ros_cw_safety.extraction.clustering import cluster
+from ros_cw_safety.extraction.clustering import append_front, cluster, front_split
 from ros_cw_safety.extraction.config import ExtractionConfig
 from ros_cw_safety.extraction.ground import GroundEstimator, GroundResult
 from ros_cw_safety.extraction.range_image import RangeImage, project
@@ -78,6 +78,7 @@ class Extractor:
             if self.cfg.background.mode != 'off' else None
         self._scene = 0
         self._rings = np.zeros(0, np.int64)
+        self._front_rows: tuple[int, int] | None = None
 
     def reset(self) -> None:
         """Forget the previous plane and the static map."""
@@ -110,7 +111,18 @@ class Extractor:
         ccfg = cfg.clustering
         select = (ri.valid & ~gr.is_ground & ~gr.noise & (ri.range_xy_m <= ccfg.max_range_m)
                   & (gr.above_ground_m <= ccfg.max_height_m))
-        cl = cluster(xyz, select, ri, ccfg)
+        mcfg = cfg.machine
+        front = None
+        if mcfg.on_machine and mcfg.front_half_width_m > 0.0:
+            front, bucket = front_split(
+                xyz, select, ri, ccfg, np.radians(mcfg.arm_azimuth_deg), mcfg.front_offset_m,
+                mcfg.front_half_width_m, mcfg.reach_min_m, mcfg.reach_max_m,
+                mcfg.bucket_size_m, self._static_points(xyz, select, stamp_ns, sensor_pose))
+            if not front.any():
+                front = None
+        cl = cluster(xyz, select if front is None else select & ~front, ri, ccfg)
+        if front is not None:
+            cl, k_bucket = append_front(cl, xyz, front, bucket, ccfg.voxel_size_m)
         t3 = time.perf_counter()
         counts = np.bincount(cl.label, minlength=cl.n_clusters)
         keep = (counts >= ccfg.min_points) & (counts <= ccfg.max_points)
@@ -119,8 +131,14 @@ class Extractor:
                                         ccfg.voxel_size_m, points['ring'],
                                         np.radians(cfg.range_image.azimuth_resolution_deg))
         self._rings = extras['rings']
+        front_rows = None
+        if front is not None:
+            rows = np.full(cl.n_clusters, -1, dtype=np.int64)
+            rows[sel] = np.arange(sel.size)
+            front_rows = (int(rows[k_bucket]), int(rows[k_bucket + 1]))
+        self._front_rows = front_rows
         classify(cands, extras, cfg.classify, cfg.machine,
-                 cfg.range_image.azimuth_resolution_deg, max(gr.plane.d, 0.0))
+                 cfg.range_image.azimuth_resolution_deg, max(gr.plane.d, 0.0), front_rows)
         # Cluster label -> candidate id (-1: too small or too large).
         cand_of = np.full(cl.n_clusters, -1, dtype=np.int32)
         cand_of[sel] = cands['id'].astype(np.int32)
@@ -137,6 +155,19 @@ class Extractor:
         return ExtractionResult(stamp_ns=int(stamp_ns), label=label, cluster_id=cluster_id,
                                 candidates=cands, timings_ms=timings, n_bad=ri.n_bad,
                                 static_map_used=static_used, ground=gr, range_image=ri)
+
+    def _static_points(self, xyz: np.ndarray, select: np.ndarray, stamp_ns: int,
+                       sensor_pose: np.ndarray | None) -> np.ndarray | None:
+        """Points (N,) of ``select`` in static voxels of the map (None: no map or pose)."""
+        smap = self.static_map
+        if smap is None or (sensor_pose is None and self.cfg.background.mode != 'fixed'):
+            return None
+        idx = np.flatnonzero(select)
+        pts = xyz[idx] if sensor_pose is None else transform(
+            xyz[idx], np.asarray(sensor_pose, dtype=np.float64))
+        out = np.zeros(select.shape[0], dtype=bool)
+        out[idx] = smap.static_mask(pts, stamp_ns)
+        return out
 
     def _static(self, xyz: np.ndarray, cl, cand_of: np.ndarray, cands: np.ndarray,
                 stamp_ns: int, sensor_pose: np.ndarray | None) -> bool:

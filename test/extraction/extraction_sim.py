@@ -113,10 +113,27 @@ def scenario_config(name: str) -> ExtractionConfig:
     from ros_cw_safety.evaluation.runner import scenario_parameters
 
     params = scenario_parameters(name)['extraction']
+    front = _front_offset(name)
+    if front is not None:
+        params.setdefault('machine', {})['front_offset_m'] = front
     default = ExtractionConfig()
     kwargs = {sec: from_mapping(type(getattr(default, sec)), dict(v), f'extraction.{sec}.')
               for sec, v in params.items()}
     return ExtractionConfig(**kwargs)
+
+
+def _front_offset(name: str) -> float | None:
+    """
+    The boom plane's sideways offset from a machine-mounted sensor (measured at installation).
+
+    The simulator's boom foot is 0.25 m right of the swing centre (sim.scene.MachineModel).
+    """
+    from ros_cw_safety.sim import load_scenario
+
+    scn = load_scenario(name)
+    if scn.sensor.mount != 'machine' or scn.machine is None:
+        return None
+    return round(-0.25 - float(scn.sensor.y), 3)
 
 
 def _pose_matrix(pose: dict) -> np.ndarray:
