@@ -9,15 +9,22 @@ receive buffer, the clock mapping and the position packets' PPS/NMEA state. No p
 ``stale_timeout_s`` is an ERROR (published at once, not at the next 1 Hz report); the node
 recovers by itself when packets return.
 
-The socket (or pcap) is read in a thread of the source; a 20 ms timer on the executor drains
-the queue and hands the batch to the RevolutionAssembler.
+The executor never touches a socket or a packet. A worker thread reads the socket (or pcap)
+every 20 ms: the packets queued in the kernel meanwhile come as one (N, 1206) array (kernel
+receive stamps, so the wait costs no timing accuracy), go through the RevolutionAssembler in
+one call, and a finished revolution is handed to the executor through a guard condition. The
+executor wakes about ten times a second to publish (an rclpy wake-up costs ~0.5 ms of CPU; a
+timer polling a queue at the packet rate would cost more than the decoding).
 """
 
 from __future__ import annotations
 
+import collections
+import threading
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
 from rclpy.node import Node
 from ros_cw_safety.config import meta, validate
 from ros_cw_safety.contract import FRAME_SENSOR, TOPIC_POINTS
@@ -31,14 +38,26 @@ from ros_cw_safety.velodyne import vlp16
 from ros_cw_safety.velodyne.clock import ClockConfig
 from ros_cw_safety.velodyne.decoder import Vlp16DecoderConfig
 from ros_cw_safety.velodyne.position import PositionPacketError, decode_position
-from ros_cw_safety.velodyne.revolution import Revolution, RevolutionAssembler, RevolutionConfig
-from ros_cw_safety.velodyne.sources import KIND_DATA, PcapSource, SourceError, UdpSource
+from ros_cw_safety.velodyne.revolution import (
+    CutWatch,
+    Revolution,
+    RevolutionAssembler,
+    RevolutionConfig,
+)
+from ros_cw_safety.velodyne.sources import Packet, PcapSource, SourceError, UdpSource
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 
 # 20 ms: batches of ~30 packets at 1508 packets/s keep the per-call numpy overhead small;
-# a revolution is published at most 20 ms after its last packet.
-_DRAIN_PERIOD_S = 0.02
+# a revolution is published at most ~20 ms after its last packet.
+_READ_PERIOD_S = 0.02
+# Packets are held until a read passes the cut (one assembly per revolution), or at most this
+# long / this many when the azimuths say nothing.
+_MAX_HOLD_S = 0.1
+_MAX_HOLD_PACKETS = 1024
+# Revolutions waiting for the executor; beyond this the oldest are dropped (live) or the
+# reader waits (pcap), so a stalled executor cannot grow memory without bound.
+_MAX_PENDING = 8
 
 
 @dataclass(frozen=True)
@@ -133,49 +152,117 @@ class Vlp16Driver(Node):
         self._bad_position_packets = 0
         self._last_report = (time.monotonic(), 0, 0)  # mono, packets, revolutions
         self._published = 0
-        self.source.start()
-        self.create_timer(_DRAIN_PERIOD_S, self._drain)
+        self._publish_drops = 0
+        # worker -> executor: finished revolutions and stale/recovered events
+        self._pending: collections.deque[Revolution] = collections.deque()
+        self._events: collections.deque[tuple[str, float]] = collections.deque()
+        self._drained = threading.Event()
+        self._stop = threading.Event()
+        self._wake = self.create_guard_condition(self._on_ready)
+        self._worker = threading.Thread(target=self._work, name='vlp16-reader', daemon=True)
+        self._worker.start()
         if self.cfg.input == 'udp':
             self.get_logger().info(
                 f'listening on {self.cfg.bind_address}:{self.cfg.port} (position '
                 f'{self.cfg.position_port}); receive buffer granted '
                 f'{self.source.granted_buffer_bytes} bytes')
 
-    # --- executor callbacks -----------------------------------------------------------------
-    def _drain(self) -> None:
-        packets = self.source.poll()
-        now = time.monotonic()
-        if packets:
-            data = [p for p in packets if p.kind == KIND_DATA]
-            for p in packets:
-                if p.kind != KIND_DATA:
-                    self._on_position(p.payload)
-            if data:
+    # --- worker thread (no executor, no rclpy but the guard condition) ----------------------
+    def _work(self) -> None:
+        timeout = min(0.05, self.cfg.stale_timeout_s / 2)
+        pcap = self.cfg.input == 'pcap'
+        watch = CutWatch(self.cfg.cut_angle_deg)
+        hold = np.zeros((_MAX_HOLD_PACKETS, vlp16.DATA_PACKET_SIZE), np.uint8)
+        hold_stamps = np.zeros(_MAX_HOLD_PACKETS, np.int64)
+        hold_ok = np.zeros(_MAX_HOLD_PACKETS, bool)
+        held, held_since = 0, 0.0
+        while not self._stop.is_set():
+            t0 = time.monotonic()
+            data, positions = self.source.read(timeout)
+            for p in positions:
+                self._on_position(p)
+            now = time.monotonic()
+            revs: list[Revolution] = []
+            notify = False
+            if data.n:
                 self._last_packet_mono = now
-                try:
-                    revs = self.assembler.push([p.payload for p in data],
-                                               [p.stamp_ns for p in data])
-                except Exception as err:  # noqa: BLE001 - nothing in a packet may stop us
-                    self._errors += 1
-                    self.get_logger().error(f'decoding failed: {err!r}',
-                                            throttle_duration_sec=5.0)
-                    revs = []
-                for rev in revs:
-                    self._publish(rev)
-                self._warn_products()
                 if self._stale:
                     self._stale = False
-                    self.get_logger().info('packets are back')
-                    self.health.publish()
-        age = self._age(now)
-        if not self._stale and age is not None and age > self.cfg.stale_timeout_s:
-            self._stale = True
-            tail = self.assembler.flush()  # the last data before the outage is still news
-            if tail is not None:
-                self._publish(tail)
-            self.get_logger().error(f'no VLP-16 packets for {age:.2f} s',
-                                    throttle_duration_sec=5.0)
+                    self._events.append(('back', 0.0))
+                    notify = True
+                push_now = watch.passes_cut(data.payloads)
+                if held == 0:
+                    held_since = now
+                take = min(data.n, _MAX_HOLD_PACKETS - held)
+                hold[held:held + take] = data.payloads[:take]
+                hold_stamps[held:held + take] = data.stamps_ns[:take]
+                hold_ok[held:held + take] = data.size_ok[:take]
+                held += take
+                if push_now or held >= _MAX_HOLD_PACKETS or now - held_since >= _MAX_HOLD_S:
+                    revs += self._push(hold[:held], hold_stamps[:held], hold_ok[:held])
+                    held = 0
+                if take < data.n:  # more than the hold takes (a backlog): push the rest too
+                    revs += self._push(data.payloads[take:], data.stamps_ns[take:],
+                                       data.size_ok[take:])
+                if set(self.assembler.stats.unexpected_products) - self._warned_products:
+                    notify = True
+            age = self._age(now)
+            if not self._stale and age is not None and age > self.cfg.stale_timeout_s:
+                self._stale = True
+                if held:
+                    revs += self._push(hold[:held], hold_stamps[:held], hold_ok[:held])
+                    held = 0
+                watch.reset()
+                tail = self.assembler.flush()  # the last data before the outage is still news
+                if tail is not None:
+                    revs.append(tail)
+                self._events.append(('stale', age))
+                notify = True
+            if revs:
+                self._hand_over(revs, pcap)
+                notify = True
+            if notify:
+                self._wake.trigger()
+            if data.n:
+                # let the next packets gather in the kernel buffer: one wake-up per period
+                rest = _READ_PERIOD_S - (time.monotonic() - t0)
+                if rest > 0:
+                    self._stop.wait(rest)
+
+    def _push(self, payloads: np.ndarray, stamps_ns: np.ndarray,
+              size_ok: np.ndarray) -> list[Revolution]:
+        try:
+            return self.assembler.push(payloads, stamps_ns, size_ok=size_ok)
+        except Exception as err:  # noqa: BLE001 - nothing in a packet may stop us
+            self._errors += 1
+            self.get_logger().error(f'decoding failed: {err!r}', throttle_duration_sec=5.0)
+            return []
+
+    def _hand_over(self, revs: list[Revolution], wait: bool) -> None:
+        if wait:  # pcap: never drop, wait for the executor instead
+            while len(self._pending) >= _MAX_PENDING and not self._stop.is_set():
+                self._drained.clear()
+                self._wake.trigger()
+                self._drained.wait(0.1)
+        self._pending.extend(revs)
+        while len(self._pending) > _MAX_PENDING:
+            self._pending.popleft()
+            self._publish_drops += 1
+
+    # --- executor callbacks -----------------------------------------------------------------
+    def _on_ready(self) -> None:
+        while self._events:
+            what, age = self._events.popleft()
+            if what == 'stale':
+                self.get_logger().error(f'no VLP-16 packets for {age:.2f} s',
+                                        throttle_duration_sec=5.0)
+            else:
+                self.get_logger().info('packets are back')
             self.health.publish()
+        while self._pending:
+            self._publish(self._pending.popleft())
+        self._drained.set()
+        self._warn_products()
 
     def _publish(self, rev: Revolution) -> None:
         header = Header(frame_id=self.cfg.frame_id)
@@ -183,10 +270,10 @@ class Vlp16Driver(Node):
         self.pub.publish(to_msg(rev.points, header))
         self._published += 1
 
-    def _on_position(self, payload: bytes) -> None:
+    def _on_position(self, packet: Packet) -> None:
         self._position_packets += 1
         try:
-            rep = decode_position(payload)
+            rep = decode_position(packet.payload)
         except PositionPacketError:
             self._bad_position_packets += 1
             return
@@ -194,7 +281,7 @@ class Vlp16Driver(Node):
                           'nmea': rep.nmea[:82] if rep.nmea_valid else ''}
 
     def _warn_products(self) -> None:
-        new = self.assembler.stats.unexpected_products - self._warned_products
+        new = set(self.assembler.stats.unexpected_products) - self._warned_products
         for p in sorted(new):
             self.get_logger().warn(f'unexpected product byte 0x{p:02x}; decoding with the '
                                    'VLP-16 layout')
@@ -222,7 +309,7 @@ class Vlp16Driver(Node):
             'lost_packets': st.lost_packets,
             'malformed_packets': st.malformed_packets,
             'late_packets': st.late_packets,
-            'queue_drops': src.get('queue_drops', 0),
+            'publish_drops': self._publish_drops,
             'last_packet_age_s': -1.0 if age is None else age,
             'return_mode': {0x37: 'strongest', 0x38: 'last', 0x39: 'dual'}.get(
                 st.last_return_mode, f'0x{st.last_return_mode:02x}'),
@@ -236,7 +323,7 @@ class Vlp16Driver(Node):
             'position_packets': self._position_packets,
             'decode_errors': self._errors,
         }
-        for reason, count in st.malformed_by_reason.items():
+        for reason, count in dict(st.malformed_by_reason).items():
             values[f'malformed_{reason.replace(" ", "_")}'] = count
         if self.cfg.input == 'udp':
             values['recv_buffer_bytes'] = self.source.granted_buffer_bytes
@@ -253,8 +340,10 @@ class Vlp16Driver(Node):
         return OK, f'{values["revolutions_per_s"]:.1f} revolutions/s', values
 
     def close(self) -> None:
-        """Stop the reader thread and release the socket."""
+        """Stop the worker thread and release the socket."""
+        self._stop.set()
         self.source.close()
+        self._worker.join(timeout=2.0)
 
 
 main = main_for(Vlp16Driver)

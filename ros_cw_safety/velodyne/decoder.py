@@ -38,6 +38,7 @@ unknown return-mode byte marks the packet invalid (``packets['reason']``) and dr
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -154,16 +155,21 @@ class DecodedPackets:
 
     ``points`` (M,) POINT_DTYPE in frame ``velodyne`` with ``time`` in seconds relative to
     ``stamp_ns``; ``point_time_ns`` (M,) int64 absolute point times; ``azimuth_deg`` (M,)
-    float32; ``point_packet`` (M,) int32 batch index of each point's packet; ``packets`` (N,)
-    PACKET_INFO_DTYPE.
+    float32 (computed on first use); ``point_packet`` (M,) int32 batch index of each point's
+    packet; ``packets`` (N,) PACKET_INFO_DTYPE.
     """
 
     points: np.ndarray
     point_time_ns: np.ndarray
-    azimuth_deg: np.ndarray
     point_packet: np.ndarray
     packets: np.ndarray
     stamp_ns: int
+    azimuth_steps: np.ndarray  # (M,) float32, azimuth in 0.001 deg, may pass 360 deg
+
+    @functools.cached_property
+    def azimuth_deg(self) -> np.ndarray:
+        """(M,) float32 interpolated azimuth of each point, 0..360 deg, clockwise."""
+        return azimuth_steps_to_deg(self.azimuth_steps)
 
     @property
     def n_valid(self) -> int:
@@ -176,11 +182,18 @@ class DecodedPackets:
         return int(self.packets.size - self.n_valid)
 
 
+def azimuth_steps_to_deg(steps: np.ndarray) -> np.ndarray:
+    """Azimuth in table steps (0.001 deg, up to 363 deg) -> [0, 360) deg float32."""
+    a_deg = steps / np.float32(1000.0)  # (a division: 60 deg stays 60.0, no 60.000004)
+    a_deg[a_deg >= np.float32(360.0)] -= np.float32(360.0)
+    return a_deg
+
+
 def empty_decoded(n_packets: int = 0) -> DecodedPackets:
     """A batch without points (all ``n_packets`` invalid)."""
     info = np.zeros(n_packets, PACKET_INFO_DTYPE)
     return DecodedPackets(np.zeros(0, POINT_DTYPE), np.zeros(0, np.int64),
-                          np.zeros(0, np.float32), np.zeros(0, np.int32), info, 0)
+                          np.zeros(0, np.int32), info, 0, np.zeros(0, np.float32))
 
 
 def pack_payloads(payloads: Sequence[bytes | bytearray | memoryview]) -> tuple[np.ndarray,
@@ -277,9 +290,14 @@ class Vlp16Decoder:
         info['azimuth_first_deg'] = azimuth[:, 0] * vlp16.AZIMUTH_RESOLUTION_DEG
         return payloads, info
 
-    def decode_inspected(self, payloads: np.ndarray, info: np.ndarray,
-                         stamps_ns: np.ndarray) -> DecodedPackets:
-        """The points of packets checked by :meth:`inspect` (fills ``info``'s point fields)."""
+    def decode_inspected(self, payloads: np.ndarray, info: np.ndarray, stamps_ns: np.ndarray,
+                         point_time: bool = True) -> DecodedPackets:
+        """
+        The points of packets checked by :meth:`inspect` (fills ``info``'s point fields).
+
+        ``point_time=False`` leaves the points' ``time`` unset, for a caller that sets it
+        relative to its own stamp from ``point_time_ns`` (the revolution assembler).
+        """
         n = info.size
         valid = info['valid']
         dual = info['return_mode'] == vlp16.RETURN_MODE_DUAL
@@ -298,7 +316,8 @@ class Vlp16Decoder:
                 idx = None  # the whole batch: no row selection
             else:
                 idx = np.flatnonzero(valid & (dual if is_dual else ~dual))
-            parts.append(self._decode_group(payloads, idx, stamps_ns, stamp0, info, is_dual))
+            parts.append(self._decode_group(payloads, idx, stamps_ns, stamp0, info, is_dual,
+                                            point_time))
         if len(parts) == 1:
             pts, t_ns, az, pkt = parts[0]
         else:  # a return-mode change inside the batch: merge back into packet order
@@ -311,12 +330,12 @@ class Vlp16Decoder:
             az = np.concatenate([p[2] for p in parts])[order]
             pkt = pkt[order]
         info['n_points'] = np.bincount(pkt, minlength=n)
-        return DecodedPackets(pts, t_ns, az, pkt, info, stamp0)
+        return DecodedPackets(pts, t_ns, pkt, info, stamp0, az)
 
     # --- internals ---------------------------------------------------------------------------
     def _decode_group(self, payloads: np.ndarray, idx: np.ndarray | None,
                       stamps_ns: np.ndarray, stamp0: int, info: np.ndarray,
-                      dual: bool) -> tuple[np.ndarray, ...]:
+                      dual: bool, point_time: bool) -> tuple[np.ndarray, ...]:
         """Decode the packets ``idx`` (None: all) that share one return layout."""
         lay = self._layouts[dual]
         rows = payloads if idx is None else payloads[idx]  # a plain row gather of bytes
@@ -360,38 +379,38 @@ class Vlp16Decoder:
             keep &= (a >= lo) & (a <= hi) if lo <= hi else (a >= lo) | (a <= hi)
         ids = np.flatnonzero(keep).astype(np.int32)
         p_i, s_i = np.divmod(ids, np.int32(_SLOTS))
-        d = dist.reshape(-1)[ids]
-        a_lut = slot_az.reshape(-1)[ids]
-        li = np.add(a_lut, np.float32(0.5)).astype(np.int32)  # a_lut >= 0: rounds
         m = ids.size
         words = np.empty((m, 6), np.float32)  # the POINT_DTYPE record as 6 words
-        xy = d * lay.xy_scale[s_i]
-        cs = _COS_NEG_SIN_LUT[li]
-        np.multiply(xy, cs.real, out=words[:, 0])
-        np.multiply(xy, cs.imag, out=words[:, 1])
-        z = d * lay.z_scale[s_i]
-        np.add(z, lay.z_offset[s_i], out=words[:, 2])
+        # x + i y = d * xy_scale * (cos a - i sin a); d * (xy_scale + i z_scale) in one pass
+        a_lut = slot_az.reshape(-1)[ids]
+        li = np.add(a_lut, np.float32(0.5)).astype(np.int32)  # a_lut >= 0: rounds
+        dxz = lay.scale[s_i]
+        dxz *= dist.reshape(-1)[ids]
+        np.multiply(_COS_NEG_SIN_LUT[li], dxz.real, out=words[:, :2].view(np.complex64)[:, 0])
+        np.add(dxz.imag, lay.z_offset[s_i], out=words[:, 2])
         r = refl.reshape(-1)[ids]
         words[:, 3] = r
         ints = words.view(np.uint32)
         if dual:
-            # second block: the strongest return, or the second strongest when the last return
-            # was the strongest (then it is weaker than the first block's: the slot before).
-            weaker = r < refl.reshape(-1)[ids - 1]  # (ids - 1 of slot 0 is unused: -1 wraps)
-            ints[:, 4] = lay.ring_return[s_i + weaker * np.int32(_SLOTS)]
+            ints[:, 4] = lay.ring_return[s_i]  # last / strongest
+            # a second return weaker than the first (the slot before: the last return was the
+            # strongest) is the second strongest
+            sec = np.flatnonzero(s_i & np.int32(1))
+            if sec.size:
+                sec = sec[r[sec] < refl.reshape(-1)[ids[sec] - 1]]
+                ints[sec, 4] = lay.ring_return[s_i[sec] + _SLOTS]
         else:
             last = raw['return_mode'] == vlp16.RETURN_MODE_LAST
             if last.all() or not last.any():
                 ints[:, 4] = lay.ring_return[s_i + (_SLOTS if last[0] else 0)]
             else:
                 ints[:, 4] = lay.ring_return[s_i + last[p_i] * np.int32(_SLOTS)]
-        pkt = p_i.astype(np.int32) if idx is None else idx[p_i].astype(np.int32)
+        pkt = p_i if idx is None else idx[p_i].astype(np.int32)
         t_ns = stamps_ns[pkt]
         t_ns += lay.offset_ns[s_i]
-        np.multiply(t_ns - stamp0, 1e-9, out=words[:, 5], casting='unsafe')
-        a_deg = a_lut / np.float32(1000.0)  # (a division: 60 deg stays 60.0, no 60.000004)
-        a_deg[a_deg >= np.float32(360.0)] -= np.float32(360.0)
-        return words.view(POINT_DTYPE).reshape(m), t_ns, a_deg, pkt
+        if point_time:
+            np.multiply(t_ns - stamp0, 1e-9, out=words[:, 5], casting='unsafe')
+        return words.view(POINT_DTYPE).reshape(m), t_ns, a_lut, pkt
 
 
 _SLOTS = vlp16.BLOCKS_PER_PACKET * vlp16.CHANNELS_PER_BLOCK  # 384 values per packet
@@ -426,8 +445,8 @@ class _Layout:
             if vertical_offset_correction else np.zeros(slots.size)
         self.frac = _CHANNEL_FRACTION[chan[:per_firing]].astype(np.float32)  # (per_firing,)
         self.block_slot = (block * cpb + chan).astype(np.intp)  # block-order index of a slot
-        self.xy_scale = (res * np.cos(elev)).astype(np.float32)
-        self.z_scale = (res * np.sin(elev)).astype(np.float32)
+        # xy and z per raw distance unit, as one complex (xy + i z): one gather gives both
+        self.scale = (res * np.cos(elev) + 1j * res * np.sin(elev)).astype(np.complex64)
         self.z_offset = zoff.astype(np.float32)
         ring = vlp16.LASER_RING[laser].astype(np.uint32)
         # ring | return_type << 16 (the pad byte zero), indexed by slot + 384 * variant:

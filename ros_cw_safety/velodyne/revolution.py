@@ -10,6 +10,8 @@ Public API (stable; used by the driver node, ``cw-safety decode``, bag replay an
         rev.n_packets, rev.lost_packets, rev.late_packets, rev.complete, rev.rpm, ...
     tail = asm.flush()     # the revolution in progress (end of input, stale input) or None
     asm.stats              # running totals (AssemblerStats)
+    watch = CutWatch(cut_angle_deg)   # a live driver: push once per revolution, not per read
+    if watch.passes_cut(batch): asm.push(held_batches + batch, ...)
 
 ``stamp_ns`` passed to ``push`` is the host receive time of each packet (pcap: capture time;
 bag: the packet stamp). :class:`~ros_cw_safety.velodyne.clock.SensorClock` maps the packets'
@@ -44,6 +46,7 @@ from ros_cw_safety.velodyne.decoder import (
     DecodedPackets,
     Vlp16Decoder,
     Vlp16DecoderConfig,
+    azimuth_steps_to_deg,
     pack_payloads,
 )
 
@@ -139,9 +142,14 @@ class RevolutionAssembler:
 
     # --- public ------------------------------------------------------------------------------
     def push(self, payloads: bytes | Sequence[bytes] | np.ndarray,
-             stamp_ns: int | Sequence[int] | np.ndarray) -> list[Revolution]:
-        """Add packets (one payload or a batch) received at ``stamp_ns``; return finished revs."""
-        size_ok = None
+             stamp_ns: int | Sequence[int] | np.ndarray,
+             size_ok: np.ndarray | None = None) -> list[Revolution]:
+        """
+        Add packets (one payload or a batch) received at ``stamp_ns``; return finished revs.
+
+        ``size_ok`` (N,) bool may mark rows of an (N, 1206) array that were not 1206-byte
+        packets (a socket reader's short or truncated datagrams): they count as malformed.
+        """
         if isinstance(payloads, (bytes, bytearray, memoryview)):
             payloads, size_ok = pack_payloads([payloads])
         elif not isinstance(payloads, np.ndarray):
@@ -208,7 +216,7 @@ class RevolutionAssembler:
         host_ns = self.clock.map(info['sensor_time_us'][vidx], recv_ns[vidx])
         stamps = np.zeros(n, np.int64)
         stamps[vidx] = host_ns
-        batch = self.decoder.decode_inspected(payloads, info, stamps)
+        batch = self.decoder.decode_inspected(payloads, info, stamps, point_time=False)
         sensor_us = host_ns // 1000  # monotonic with the sensor time within a mapping
         revs: list[Revolution] = []
         # Restart the unwrap at large sensor-time gaps (sensor off, clock jump).
@@ -300,7 +308,8 @@ class RevolutionAssembler:
                 m = on[pos]
                 k = pos[m]
                 # offset from the packet's first azimuth, in [-90, 270)
-                pu = u[k] + (np.mod(batch.azimuth_deg[sl][m] - az[k] + 90.0, 360.0) - 90.0)
+                paz = azimuth_steps_to_deg(batch.azimuth_steps[sl][m])
+                pu = u[k] + (np.mod(paz - az[k] + 90.0, 360.0) - 90.0)
                 rev[m] = np.floor(pu / 360.0).astype(np.int64)
         out: list[Revolution] = []
         if self._cur_rev is None:
@@ -326,15 +335,21 @@ class RevolutionAssembler:
                 self._cur_late += n_late
                 keep = ~old
                 pts, rev, t_ns, pos = pts[keep], rev[keep], t_ns[keep], pos[keep]
-            if rev.size and np.any(np.diff(rev) < 0):
+            step = np.diff(rev)
+            in_order = not (step < 0).any()
+            if not in_order:
                 order = np.argsort(rev, kind='stable')
                 pts, rev, t_ns, pos = pts[order], rev[order], t_ns[order], pos[order]
-            uniq, starts = np.unique(rev, return_index=True)
-            stops = [*starts[1:].tolist(), rev.size]
-            for r, a, b in zip(uniq.tolist(), starts.tolist(), stops, strict=False):
-                self._advance_to(r, out)
+                step = np.diff(rev)
+            # rev is sorted now: its runs are the revolutions (no np.unique sort needed)
+            starts = [0, *(np.flatnonzero(step) + 1).tolist()] if rev.size else []
+            stops = [*starts[1:], rev.size]
+            for a, b in zip(starts, stops, strict=False):
+                self._advance_to(int(rev[a]), out)
                 self._chunks.append((pts[a:b], t_ns[a:b]))
-                self._cur_packets += np.unique(pos[a:b]).size
+                run = pos[a:b]
+                self._cur_packets += 1 + int(np.count_nonzero(np.diff(run))) if in_order \
+                    else np.unique(run).size
         # a packet start beyond the current revolution with no points (all filtered) still cuts
         self._advance_to(int(prev_rev[-1]), out)
         return out
@@ -380,6 +395,40 @@ class RevolutionAssembler:
             azimuth_coverage_deg=min(coverage, 360.0), complete=complete,
             rpm=self._rate_dps / 6.0, return_mode=self.stats.last_return_mode,
         )
+
+
+class CutWatch:
+    """
+    Says, from the raw first-block azimuths alone, when received packets may close a revolution.
+
+    A live driver reads packets every ~20 ms but needs to assemble only once per revolution:
+    it keeps the packets until a batch passes the cut angle (or ``max_wait`` packets are held,
+    for a stream whose azimuths say nothing), then pushes them to the
+    :class:`RevolutionAssembler` in one call — the same revolutions, published as early, with
+    one decode per revolution instead of five. Two numpy calls per batch, on two bytes a packet;
+    garbage azimuths only cause an early push (the assembler decides the cut).
+    """
+
+    def __init__(self, cut_angle_deg: float = 0.0) -> None:
+        self._cut = int(round(cut_angle_deg * 100.0)) % 36000
+        self._prev: int | None = None  # last first-block azimuth relative to the cut, 0.01 deg
+
+    def passes_cut(self, payloads: np.ndarray) -> bool:
+        """True when the azimuth wraps past the cut in ``payloads`` (N, 1206) uint8."""
+        if payloads.shape[0] == 0:
+            return False
+        az = payloads[:, 2:4].copy().view('<u2')[:, 0].astype(np.int32)  # block 0 azimuth
+        rel = (az - self._cut) % 36000
+        prev = self._prev
+        self._prev = int(rel[-1])
+        # a backwards step of more than half a turn is the wrap (a reordered packet is not)
+        if prev is not None and rel[0] < prev - 18000:
+            return True
+        return bool(rel.size > 1 and (np.diff(rel) < -18000).any())
+
+    def reset(self) -> None:
+        """Forget the last azimuth (after an outage)."""
+        self._prev = None
 
 
 def points_dtype() -> np.dtype:

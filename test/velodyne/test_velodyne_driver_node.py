@@ -8,13 +8,14 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 from ros_cw_safety.contract import TOPIC_POINTS
+from ros_cw_safety.points import POINT_DTYPE
 from ros_cw_safety.ros.diagnostics import ERROR, status_level, values_dict
 from ros_cw_safety.ros.pointcloud2 import from_msg
 from ros_cw_safety.ros.qos import SENSOR_QOS
 from ros_cw_safety.velodyne.revolution import RevolutionAssembler
 from ros_cw_safety.velodyne.sources import KIND_DATA, read_pcap
 from ros_harness import REPO, NodeProcess, wait_until
-from sensor_msgs.msg import PointCloud2
+from sensor_msgs.msg import PointCloud2, PointField
 
 
 def _free_udp_ports(n: int) -> list[int]:
@@ -70,8 +71,15 @@ def test_udp_loopback_publishes_revolutions_goes_error_when_stale_and_recovers(
         assert counts == expected
         msg = clouds[0]
         assert msg.header.frame_id == 'velodyne'
-        assert [f.name for f in msg.fields] == ['x', 'y', 'z', 'intensity', 'ring',
-                                                'return_type', 'time']
+        # the XYZIRT layout with POINT_DTYPE's padding kept: 24-byte points on the wire
+        assert [(f.name, f.offset, f.datatype, f.count) for f in msg.fields] == [
+            ('x', 0, PointField.FLOAT32, 1), ('y', 4, PointField.FLOAT32, 1),
+            ('z', 8, PointField.FLOAT32, 1), ('intensity', 12, PointField.FLOAT32, 1),
+            ('ring', 16, PointField.UINT16, 1), ('return_type', 18, PointField.UINT8, 1),
+            ('time', 20, PointField.FLOAT32, 1)]
+        assert msg.point_step == POINT_DTYPE.itemsize == 24
+        assert msg.row_step == 24 * msg.width and len(msg.data) == msg.row_step
+        assert from_msg(msg).dtype == POINT_DTYPE
         n_before = len(_driver_status(diags))
 
         def stale_error():
