@@ -118,6 +118,7 @@ class GroundLookup:
         self._g, self._grid, self._n, self._d = cell_ground_m, grid, normal, d
 
     def __call__(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Local ground height and its sensor-frame z at positions (x, y)."""
         g = self._g[self._grid.cell_of(np.asarray(x, np.float32), np.asarray(y, np.float32))]
         n = self._n
         # The point of height g above the plane, straight below (x, y) along the sensor z.

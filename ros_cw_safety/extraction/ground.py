@@ -338,8 +338,10 @@ class GroundEstimator:
 
     def _fill(self, cell_h: np.ndarray) -> np.ndarray:
         """
-        Ground under cells without ground: the mean of the ground cells beside them (same
-        ring, either side, then one ring in/out), else the nearest along the sector, else 0.
+        Ground under cells without ground.
+
+        The mean of the ground cells beside them (same ring, either side, then one ring
+        in/out), else the nearest along the sector, else 0.
         """
         grid = self.grid
         img = cell_h.reshape(grid.rings, grid.sectors)

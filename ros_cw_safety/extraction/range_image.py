@@ -21,7 +21,8 @@ class RangeImage:
     """
     A revolution projected into the range image.
 
-    Per point (N,): ``valid`` (finite and inside the range limits), ``finite``, ``row`` (ring, int16),
+    Per point (N,): ``valid`` (finite and inside the range limits), ``finite``, ``row``
+    (ring, int16),
     ``col`` (azimuth bin, int32), ``azimuth_rad`` (float32, atan2(y, x)), ``range_xy_m``
     (horizontal range, float32). Per pixel (16, W): ``index`` (int32 point index, -1 where
     no return); :func:`record_image` builds the 7D record (16, W, 7) from it. ``n_bad``
@@ -84,7 +85,8 @@ def project(
             np.minimum.at(best, pix, rv)
             near = rv <= best[pix]
             index.reshape(-1)[pix[near]] = vi[near].astype(np.int32)
-    return RangeImage(valid=valid, finite=finite, row=np.where(valid, ring, 0).astype(np.int16), col=col,
+    return RangeImage(valid=valid, finite=finite,
+                      row=np.where(valid, ring, 0).astype(np.int16), col=col,
                       azimuth_rad=az.astype(np.float32, copy=False),
                       range_xy_m=r_xy.astype(np.float32, copy=False), index=index,
                       n_bad=n_bad, scene=scene, width=width)

@@ -9,7 +9,8 @@ from ros_cw_safety import contract
 from ros_cw_safety.extraction import ExtractionConfig, Extractor
 from ros_cw_safety.extraction.config import MachineConfig
 
-CLUTTER = [Box(22, -12, 2.5, 6.5, 3.0, 0.3, kind='truck'), Box(7, -6, 0.38, 0.38, 0.7, kind='cone'),
+CLUTTER = [Box(22, -12, 2.5, 6.5, 3.0, 0.3, kind='truck'),
+           Box(7, -6, 0.38, 0.38, 0.7, kind='cone'),
            Box(9, 4, 0.06, 0.06, 1.0, kind='post'), Box(-12, 10, 4.0, 1.5, 1.2, kind='spoil')]
 
 
@@ -18,7 +19,7 @@ def _ring_of_workers(rng: np.random.Generator, n: int, r_max: float, crouch: boo
     az = np.linspace(0, 2 * np.pi, n, endpoint=False) + rng.uniform(0, 0.3)
     r = rng.uniform(3.0, r_max, n)
     return [worker(float(ri * np.cos(a)), float(ri * np.sin(a)), crouch=crouch,
-                   yaw=float(rng.uniform(0, np.pi))) for ri, a in zip(r, az)]
+                   yaw=float(rng.uniform(0, np.pi))) for ri, a in zip(r, az, strict=True)]
 
 
 def _score(crouch: bool, r_max: float, revs: int = 6) -> Score:
@@ -33,7 +34,7 @@ def _score(crouch: bool, r_max: float, revs: int = 6) -> Score:
         # Visible workers only: close to a 2 m-high sensor a crouching person is under the
         # lowest laser (-15 deg), as in the simulator's truth ('visible', n_points).
         seen = np.bincount(labels, minlength=len(people) + 1)[1:len(people) + 1]
-        truth = [(b.x, b.y, crouch) for b, n in zip(people, seen) if n >= 10]
+        truth = [(b.x, b.y, crouch) for b, n in zip(people, seen, strict=True) if n >= 10]
         score_objects(score, res.candidates, truth)
     return score
 
