@@ -72,7 +72,9 @@ def report_markdown(report: dict) -> str:
         for w in run.get('warnings', []):
             lines.append(f'- warning: {w}')
         lines.append('')
-    for section in ('detection', 'mot', 'identity', 'alerts', 'activities', 'perf'):
+    for section in ('detection', 'odometry', 'mot', 'identity', 'alerts', 'activities', 'perf'):
+        if section not in report:
+            continue
         values = report.get(section, {})
         lines += [f'## {section}', '', '| metric | value |', '|---|---|']
         for k, v in values.items():

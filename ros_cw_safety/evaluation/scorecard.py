@@ -429,6 +429,30 @@ def score_detection(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreCo
     }
 
 
+def score_odometry(truth: Truth, gt: _GroundTruth, rec: Recording) -> dict:
+    """The odometry's pose (odom -> velodyne) against the true sensor pose relative to odom."""
+    yaw_err, pos_err = [], []
+    r0, t0 = _pose_rt(gt.origin_pose)
+    yaw0 = float(gt.origin_pose.get('yaw', 0.0))
+    for i, m in _per_revolution(truth, rec.topic(T_ODOM)).items():
+        if not m.items:
+            continue
+        d = m.items[0]
+        sp = truth.revolutions[i]['sensor_pose']
+        true_xy = site_to_odom(np.array([[sp['x'], sp['y'], sp.get('z', 0.0)]]),
+                               gt.origin_pose)[0, :2]
+        true_yaw = float(sp.get('yaw', 0.0)) - yaw0
+        yaw_err.append(abs(math.degrees(math.remainder(_f(d, 'yaw') - true_yaw, 2 * math.pi))))
+        pos_err.append(float(np.hypot(_f(d, 'x') - true_xy[0], _f(d, 'y') - true_xy[1])))
+    return {
+        'revolutions': len(yaw_err),
+        'yaw_error_deg_median': _pct(yaw_err, 50),
+        'yaw_error_deg_max': max(yaw_err) if yaw_err else None,
+        'position_error_m_median': _pct(pos_err, 50),
+        'position_error_m_max': max(pos_err) if pos_err else None,
+    }
+
+
 def _worker_tracks(msg: Message | None) -> list[dict]:
     if msg is None:
         return []
@@ -853,6 +877,8 @@ def score(truth: Truth, rec: Recording, cfg: ScoreConfig | None = None) -> dict:
     report: dict[str, Any] = {}
     report['detection'] = (score_detection(truth, gt, rec, cfg)
                            if 'extraction' in ran else absent('detection'))
+    if 'odometry' in ran:
+        report['odometry'] = score_odometry(truth, gt, rec)
     assoc = _Association()
     if 'tracker' in ran:
         report['mot'], assoc = score_mot(truth, gt, rec, cfg)

@@ -56,7 +56,8 @@ def make_truth(n_revs: int = 160, n_workers: int = 2, swing: bool = False,
 
 def perfect_recording(truth: sc.Truth, *, shift_m: float = 0.0, swap_at: int | None = None,
                       swap_identity: bool = False, alert_delay_revs: int = 0,
-                      alerts: bool = True, extra_danger: bool = False) -> sc.Recording:
+                      alerts: bool = True, extra_danger: bool = False,
+                      odom_yaw_error: float = 0.0) -> sc.Recording:
     """The graph's outputs computed from the truth itself (optionally with known errors)."""
     rec = sc.Recording(nodes=list(ALL_NODES), cpu_s={'extraction': 0.5, 'tracker': 0.1})
     origin = truth.revolutions[0]['sensor_pose']
@@ -99,7 +100,10 @@ def perfect_recording(truth: sc.Truth, *, shift_m: float = 0.0, swap_at: int | N
                 level = 'DANGER'
             agents.append({'name': f'agent/{tid}', 'track_id': str(tid), 'level': level,
                            'x_m': t['x_m'], 'y_m': t['y_m']})
-        rec.add(sc.T_ODOM, stamp, recv, [])
+        sp = rev['sensor_pose']
+        o_xy = sc.site_to_odom(np.array([[sp['x'], sp['y'], sp['z']]]), origin)[0]
+        rec.add(sc.T_ODOM, stamp, recv, [{'x': o_xy[0], 'y': o_xy[1], 'z': 0.0,
+                                          'yaw': sp['yaw'] - origin['yaw'] + odom_yaw_error}])
         rec.add(sc.T_TRACKS, stamp, recv, tracks)
         rec.add(sc.T_IDENTIFIED, stamp, recv, ident)
         if alerts:
@@ -295,3 +299,12 @@ def test_truth_loads_from_json_lines(tmp_path) -> None:
     assert len(again.revolutions) == 5
     assert again.events_of('lidar_dropout')[0]['start_ns'] == T0 + 2 * PERIOD
     assert math.isclose(again.period_ns, PERIOD)
+
+
+def test_odometry_is_scored_against_the_true_sensor_pose_in_odom() -> None:
+    truth = make_truth(swing=True)
+    rep = sc.score(truth, perfect_recording(truth))['odometry']
+    assert rep['yaw_error_deg_max'] == pytest.approx(0.0, abs=1e-9)
+    assert rep['position_error_m_max'] == pytest.approx(0.0, abs=1e-9)
+    rep = sc.score(truth, perfect_recording(truth, odom_yaw_error=math.radians(2.0)))['odometry']
+    assert rep['yaw_error_deg_median'] == pytest.approx(2.0)
