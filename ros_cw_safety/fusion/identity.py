@@ -95,13 +95,16 @@ class FusionConfig:
         min=-80.0, max=0.0))
     no_track_level_sigma_db: float = field(default=7.0, metadata=meta(
         'Spread of that level (anywhere on the site).', min=0.5, max=40.0))
+    no_track_slope_db_per_s: float = field(default=0.5, metadata=meta(
+        'Spread of that level\'s trend (a worker walking 1 m/s at 10 m: ~1 dB/s).',
+        min=0.01, max=20.0))
     tagged_track_llr: float = field(default=2.0, metadata=meta(
         'Prior log-odds that a tracked person carries one of the beacons (an untagged '
         'visitor is rarer than a tagged worker).', min=0.0, max=20.0))
     decorrelation_s: float = field(default=0.5, metadata=meta(
         'Sightings closer than this are not independent evidence (shadowing lasts).',
         min=0.01, max=10.0))
-    match_llr: float = field(default=3.5, metadata=meta(
+    match_llr: float = field(default=4.5, metadata=meta(
         'Log-likelihood margin over the best alternative to declare a new MATCHED.',
         min=0.1))
     keep_llr: float = field(default=1.0, metadata=meta(
@@ -397,8 +400,7 @@ class IdentityFusion:
         a = min(learned_s / cfg.bias_learning_s, 1.0)
         sigma_b = cfg.bias_sigma_db + a * (cfg.learned_bias_sigma_db - cfg.bias_sigma_db)
         bias, c_track, mean_loss = self._robust_fit(r, w, mu, sigma_b)
-        _, c_free, _ = self._robust_fit(rss[inside][ok] - tx[inside][ok], w,
-                                        cfg.no_track_level_db, cfg.no_track_level_sigma_db)
+        c_free = self._free_fit(rss[inside][ok] - tx[inside][ok], w, t_ok)
         cost = c_track - c_free - cfg.tagged_track_llr
         return PairScore(int(r.size), mean_loss, bias, cost)
 
@@ -423,6 +425,32 @@ class IdentityFusion:
             self._score_cache[(key, tid)] = (k, sc)
         return sc
 
+    def _free_fit(self, r: np.ndarray, w: np.ndarray, t: np.ndarray) -> float:
+        """
+        Cost (nats) of "not tracked": the beacon's level follows a line of its own.
+
+        An untracked worker can be anywhere and walk anyhow, so level and slope are free
+        within wide priors (the Occam factors of fitting them are what a track saves by
+        predicting the level and the trend).
+        """
+        cfg = self.cfg
+        sig2 = cfg.rssi_sigma_db ** 2
+        x = (t - t.mean()) * 1e-9
+        X = np.stack([np.ones_like(x), x], axis=1)
+        m = np.array([cfg.no_track_level_db, 0.0])
+        P = np.diag([cfg.no_track_level_sigma_db ** -2, cfg.no_track_slope_db_per_s ** -2])
+        theta = np.array([float(np.median(r)), 0.0])
+        for _ in range(3):
+            z = np.abs(r - X @ theta) / cfg.rssi_sigma_db
+            h = w * np.minimum(1.0, cfg.huber_k / np.maximum(z, 1e-9))
+            A = (X.T * h) @ X / sig2 + P
+            theta = np.linalg.solve(A, (X.T * h) @ r / sig2 + P @ m)
+        loss = huber((r - X @ theta) / cfg.rssi_sigma_db, cfg.huber_k)
+        dev = theta - m
+        A = (X.T * w) @ X / sig2 + P
+        occam = 0.5 * (np.linalg.slogdet(A)[1] - np.linalg.slogdet(P)[1])
+        return float(np.sum(w * loss) + 0.5 * dev @ P @ dev + occam)
+
     def _robust_fit(self, r: np.ndarray, w: np.ndarray, mu: float,
                     sigma_prior: float) -> tuple[float, float, float]:
         """
@@ -441,7 +469,8 @@ class IdentityFusion:
         loss = huber((r - off) / cfg.rssi_sigma_db, cfg.huber_k)
         n_eff = float(w.sum())
         wl = float(np.sum(w * loss))
-        cost = wl + 0.5 * (off - mu) ** 2 * prec + 0.5 * math.log1p(n_eff * sigma_prior ** 2 / sig2)
+        cost = (wl + 0.5 * (off - mu) ** 2 * prec
+                + 0.5 * math.log1p(n_eff * sigma_prior ** 2 / sig2))
         return off, cost, wl / n_eff
 
     # --- the update -----------------------------------------------------------------------
