@@ -186,7 +186,8 @@ class StaticMap:
         self._prev_ns = stamp_ns
         dt = float(np.clip(dt, 0.01, 1.0))
         idx = self._index(xyz_odom)
-        j = np.unique(idx[idx >= 0])
+        # Duplicates write the same value: no np.unique needed.
+        j = idx[idx >= 0]
         decay = np.exp(-(now - self._last_s[j]) / self.cfg.time_constant_s)
         self._score[j] = self._score[j] * decay + dt
         self._last_s[j] = now

@@ -126,26 +126,28 @@ class GroundLookup:
         return g, z
 
 
-def expected_person_rings(range_m: np.ndarray, sensor_height_m: np.ndarray | float
-                          ) -> np.ndarray:
-    """Lasers whose beam passes between the ground and a standing person's head at a range."""
+def expected_person_rings(range_m: np.ndarray, sensor_height_m: np.ndarray | float,
+                          height_m: np.ndarray | float = _PERSON_HEIGHT_M) -> np.ndarray:
+    """Lasers whose beam passes between the ground and a person's head at a range."""
     r = np.maximum(np.asarray(range_m, dtype=np.float64), 0.5)
     hs = np.broadcast_to(np.asarray(sensor_height_m, dtype=np.float64), r.shape)
+    top = np.broadcast_to(np.asarray(height_m, dtype=np.float64), r.shape)
     z = hs[:, None] + r[:, None] * np.tan(_ELEVATIONS_RAD)[None, :]
-    return np.count_nonzero((z >= 0.0) & (z <= _PERSON_HEIGHT_M), axis=1)
+    return np.count_nonzero((z >= 0.0) & (z <= top[:, None]), axis=1)
 
 
 def expected_person_points(range_m: np.ndarray, azimuth_resolution_deg: float,
-                           sensor_height_m: np.ndarray | float) -> np.ndarray:
+                           sensor_height_m: np.ndarray | float,
+                           height_m: np.ndarray | float = _PERSON_HEIGHT_M) -> np.ndarray:
     """
-    Points a standing person returns at a horizontal range (one return per laser).
+    Points a person of ``height_m`` (standing by default) returns at a horizontal range.
 
     Counts the lasers whose beam passes between the ground and the person's head at that range,
     so the blind zone under the lowest laser near the sensor is not held against a candidate.
     """
     r = np.maximum(np.asarray(range_m, dtype=np.float64), 0.5)
     cols = _PERSON_WIDTH_M / (r * np.radians(azimuth_resolution_deg))
-    return cols * np.maximum(expected_person_rings(r, sensor_height_m), 1)
+    return cols * np.maximum(expected_person_rings(r, sensor_height_m, height_m), 1)
 
 
 def lowest_beam_height(range_m: np.ndarray, sensor_height_m: np.ndarray | float) -> np.ndarray:
@@ -174,8 +176,10 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # The sensor's height over the candidate's own ground (a pit, a slope) sets what of a
     # person it can see: near the machine the lowest laser passes over the legs.
     hs = np.maximum(-cands['ground_z'].astype(np.float64), 0.1)
+    # Density against a person as tall as the candidate (a crouching one near the sensor
+    # spans a third of the lasers a standing one does).
     dense = cands['n_points'] >= cfg.worker_min_density * expected_person_points(
-        rng, azimuth_resolution_deg, hs)
+        rng, azimuth_resolution_deg, hs, np.clip(h, cfg.worker_min_height_m, _PERSON_HEIGHT_M))
     # Lowest point: near the ground, or near the lowest laser where that passes above it.
     bottom_ok = extras['bottom_m'] <= np.maximum(cfg.worker_max_bottom_m,
                                                  lowest_beam_height(rng, hs) + 0.3)

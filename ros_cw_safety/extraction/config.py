@@ -55,6 +55,10 @@ class GroundConfig:
                                     min=0.5, max=60.0))
     ransac_iterations: int = field(
         default=64, metadata=meta('MSAC hypotheses per revolution.', min=4, max=4096))
+    refit_revolutions: int = field(
+        default=9, metadata=meta('Revolutions between MSAC rounds whose plane is the previous '
+                                 'one refined by least squares (0: MSAC every revolution).',
+                                 min=0, max=1000))
     ransac_sample_points: int = field(
         default=1500, metadata=meta('Points the MSAC scores each hypothesis on.', min=50,
                                     max=100000))

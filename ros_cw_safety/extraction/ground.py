@@ -3,7 +3,8 @@ Ground: the papers' major horizontal plane (robust fit) and local ground that fo
 
 1. Major plane: MSAC over point triples drawn from the band around the prior plane (sensor
    height and tilt, then the previous revolution's plane), refined by least squares (PCA) on
-   the inliers. It fixes "up" and the reference height ``h`` of every point.
+   the inliers; between MSAC rounds (every ``refit_revolutions`` + 1) the previous plane is
+   only refined, while it keeps most of its inliers. It fixes "up" and the reference height ``h`` of every point.
 2. Range-image slope criterion: a point joined to its ring neighbour in the same column by a
    segment steeper than ``vertical_angle_deg`` lies on an object surface (a person, a wall, a
    truck side), not on the ground, unless it is the foot of that segment on flat ground.
@@ -29,6 +30,9 @@ from ros_cw_safety.extraction.config import GroundConfig
 from ros_cw_safety.extraction.range_image import RangeImage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+
+
+_MAX_VERTICAL_FRACTION = 0.7
 
 
 @dataclass(frozen=True)
@@ -162,6 +166,8 @@ class GroundEstimator:
         self._tan_slope = float(np.tan(np.radians(cfg.max_slope_deg)))
         self._tan_vertical = float(np.tan(np.radians(cfg.vertical_angle_deg)))
         self._tan_join = float(np.tan(np.radians(cfg.join_slope_deg)))
+        self._refits_left = 0
+        self._msac_inliers = 0
 
     @property
     def plane(self) -> Plane:
@@ -171,6 +177,7 @@ class GroundEstimator:
     def reset(self) -> None:
         """Forget the previous plane (back to the configured prior)."""
         self._plane = self._prior
+        self._refits_left = 0
 
     # --- 1. major plane --------------------------------------------------------------------
     def fit_plane(self, xyz: np.ndarray, valid: np.ndarray) -> tuple[Plane, bool, int]:
@@ -192,6 +199,13 @@ class GroundEstimator:
         step = max(1, band.shape[0] // cfg.ransac_sample_points)
         sample = band[::step]
         step *= stride
+        if self._refits_left > 0 and prior is self._plane and prior is not self._prior:
+            # Between full MSAC rounds: the previous revolution's plane, refined by least
+            # squares on its inliers, while it keeps most of the inliers it had.
+            plane, inl = self._refine(sample, prior.normal, prior.d)
+            if plane is not None and inl >= 0.7 * self._msac_inliers:
+                self._refits_left -= 1
+                return plane, True, inl * step
         m = sample.shape[0]
         k = cfg.ransac_iterations
         tri = self._rng.integers(0, m, size=(k, 3))
@@ -211,7 +225,17 @@ class GroundEstimator:
                + sample[:, 2:3] * n[:, 2] + d)
         cost = np.minimum(res * res, t2).sum(axis=0)
         best = int(np.argmin(cost))
-        normal, dd = n[best], float(d[best])
+        plane, inliers = self._refine(sample, n[best], float(d[best]))
+        if plane is None:
+            return prior, False, inliers
+        self._msac_inliers = inliers
+        self._refits_left = cfg.refit_revolutions
+        return plane, True, inliers * step
+
+    def _refine(self, sample: np.ndarray, normal: np.ndarray,
+                dd: float) -> tuple[Plane | None, int]:
+        """Two least-squares (PCA) refits on the inliers; None when too few or too tilted."""
+        cfg = self.cfg
         inliers = 0
         for _ in range(2):
             r = sample[:, 0] * normal[0] + sample[:, 1] * normal[1] + sample[:, 2] * normal[2] + dd
@@ -220,12 +244,13 @@ class GroundEstimator:
             if inliers < 10:
                 break
             c = sel.mean(axis=0)
-            w, v = np.linalg.eigh(np.cov((sel - c).T))
+            q = sel - c
+            _, v = np.linalg.eigh(q.T @ q)
             normal = v[:, 0] * (1.0 if v[2, 0] >= 0 else -1.0)
             dd = -float(normal @ c)
         if inliers < 10 or normal @ self._prior.normal < np.cos(np.radians(cfg.max_tilt_deg)):
-            return prior, False, inliers
-        return Plane(normal=normal, d=dd), True, inliers * step
+            return None, inliers
+        return Plane(normal=normal, d=dd), inliers
 
     # --- 2. range-image slope criterion --------------------------------------------------------
     def vertical_points(self, ri: RangeImage, x: np.ndarray, y: np.ndarray,
@@ -250,6 +275,13 @@ class GroundEstimator:
         steep_up[:-1] = steep
         # Upper end of a steep segment, or a lower end that nothing flat supports.
         pix = steep_dn | (steep_up & ~flat_dn)
+        # A point standing over a lower one two or three rings down in its column is on an
+        # object too, even when the segment to the ring just below is flat (a crouching
+        # person's back, the top of a box): a vertical extent in one column is not ground.
+        for g in (2, 3):
+            dz = hi[g:] - hi[:-g]
+            dxy = np.hypot(xi[g:] - xi[:-g], yi[g:] - yi[:-g])
+            pix[g:] |= have[g:] & have[:-g] & (dz > self._tan_vertical * dxy) & (dz > 0.15)
         return pix[ri.row, ri.col]
 
     # --- 3./4. local ground ----------------------------------------------------------------------
@@ -283,6 +315,11 @@ class GroundEstimator:
                                                   cfg.slope_regularisation)
         mx, my, mz, a, b = (v.astype(np.float32) for v in (mx, my, mz, a, b))
         flat = (cnt >= 3) & (np.hypot(a, b) <= self._tan_slope) & (rms <= cfg.max_cell_rms_m)
+        # A cell that is mostly object surface (a crouching person filling a cell in the
+        # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
+        n_vert = np.bincount(cell[vertical], minlength=nc)
+        n_all = np.bincount(c, minlength=nc) + n_vert
+        flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
         seed_cell = flat & (mz <= cfg.seed_height_m)
         # Join flat neighbours whose heights differ by a walkable slope or step.
         # The height change is judged against the cells' own planes (mean gradient times the

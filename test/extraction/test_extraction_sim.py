@@ -96,11 +96,7 @@ def _low_bodies(posture: str, per_rev: int = 6):
     return place
 
 
-@pytest.mark.parametrize('posture', [
-    pytest.param('crouching', marks=pytest.mark.xfail(
-        reason='short of target: 0.92 (crouching 3-4 m from a 1.3 m sensor, in the lowest '
-               "laser's blind zone, lifts the local ground)", strict=False)),
-    'sitting'])
+@pytest.mark.parametrize('posture', ['crouching', 'sitting'])
 def test_crouching_and_sitting_workers_within_10_m_have_recall_095(posture: str) -> None:
     scn = dataclasses.replace(load_scenario('fixed_site'), workers=())
     s = evaluate(scn, range(0, 600, 30), cfg=scenario_config('fixed_site'),
