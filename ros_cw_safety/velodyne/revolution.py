@@ -123,6 +123,11 @@ class AssemblerStats:
 _RECORD = np.dtype((np.void, POINT_DTYPE.itemsize))
 
 
+def _take(points: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``points[index]`` as whole 24-byte records (a structured copy skips the pad byte)."""
+    return points.view(_RECORD)[index].view(POINT_DTYPE)
+
+
 def _wrap180(deg: np.ndarray) -> np.ndarray:
     """Angles into (-180, 180]."""
     return 180.0 - np.mod(180.0 - deg, 360.0)
@@ -334,12 +339,12 @@ class RevolutionAssembler:
                 st.late_packets += n_late
                 self._cur_late += n_late
                 keep = ~old
-                pts, rev, t_ns, pos = pts[keep], rev[keep], t_ns[keep], pos[keep]
+                pts, rev, t_ns, pos = _take(pts, keep), rev[keep], t_ns[keep], pos[keep]
             step = np.diff(rev)
             in_order = not (step < 0).any()
             if not in_order:
                 order = np.argsort(rev, kind='stable')
-                pts, rev, t_ns, pos = pts[order], rev[order], t_ns[order], pos[order]
+                pts, rev, t_ns, pos = _take(pts, order), rev[order], t_ns[order], pos[order]
                 step = np.diff(rev)
             # rev is sorted now: its runs are the revolutions (no np.unique sort needed)
             starts = [0, *(np.flatnonzero(step) + 1).tolist()] if rev.size else []
@@ -371,16 +376,16 @@ class RevolutionAssembler:
         self._cur_packets = self._cur_lost = self._cur_late = self._cur_malformed = 0
         if not chunks:
             return None
-        # np.concatenate packs structured dtypes (drops POINT_DTYPE's padding): join the
-        # records as opaque 24-byte items instead.
+        # np.concatenate packs structured dtypes (drops POINT_DTYPE's padding) and structured
+        # copies skip the padding byte: join and copy the records as opaque 24-byte items.
         if len(chunks) == 1:
-            pts, t_ns = chunks[0][0].copy(), chunks[0][1]
+            pts, t_ns = chunks[0][0].view(_RECORD).copy().view(POINT_DTYPE), chunks[0][1]
         else:
             pts = np.concatenate([c[0].view(_RECORD) for c in chunks]).view(POINT_DTYPE)
             t_ns = np.concatenate([c[1] for c in chunks])
         if t_ns.size > 1 and np.any(np.diff(t_ns) < 0):  # reordered packets: firing order
             order = np.argsort(t_ns, kind='stable')
-            pts, t_ns = pts[order], t_ns[order]
+            pts, t_ns = _take(pts, order), t_ns[order]
         if t_ns.size == 0:
             return None
         first, last = int(t_ns[0]), int(t_ns[-1])

@@ -7,10 +7,17 @@ import pytest
 import velodyne_decoder as vd
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from ros_cw_safety.points import RETURN_LAST, RETURN_SECOND_STRONGEST, RETURN_STRONGEST, xyz
+from ros_cw_safety.points import (
+    POINT_DTYPE,
+    RETURN_LAST,
+    RETURN_SECOND_STRONGEST,
+    RETURN_STRONGEST,
+    xyz,
+)
 from ros_cw_safety.velodyne import vlp16
 from ros_cw_safety.velodyne.bag_input import iter_scans
 from ros_cw_safety.velodyne.decoder import (
+    REASON_AZIMUTH,
     REASON_FLAG,
     REASON_RETURN_MODE,
     REASON_SIZE,
@@ -239,7 +246,7 @@ def test_range_and_field_of_view_crop() -> None:
     assert out.points.size > 0
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=500, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.binary(min_size=0, max_size=1300), min_size=1, max_size=12),
        st.lists(st.integers(0, 1205), max_size=40), st.binary(min_size=40, max_size=40))
 def test_random_and_corrupted_packets_never_raise(blobs, positions, noise) -> None:
@@ -257,3 +264,64 @@ def test_random_and_corrupted_packets_never_raise(blobs, positions, noise) -> No
     asm.push(payloads, np.arange(len(payloads)) * 1_000_000)
     asm.flush()
     assert asm.stats.packets == len(payloads)
+
+
+def _random_packets(rng: np.random.Generator, n: int) -> np.ndarray:
+    """
+    ``n`` hostile 1206-byte packets: a quarter pure noise, the rest VLP-16-shaped (valid flags)
+    with random distances, reflectivities, azimuths (also >= 360 deg, out of order), return
+    modes and products, then random bytes overwritten anywhere (flags included).
+    """
+    out = rng.integers(0, 256, (n, vlp16.DATA_PACKET_SIZE), dtype=np.uint8)
+    shaped = rng.random(n) >= 0.25
+    sh = out[shaped]  # (a copy: written back below)
+    blocks = sh[:, :1200].reshape(-1, 12, 100)
+    blocks[:, :, 0], blocks[:, :, 1] = 0xFF, 0xEE
+    m = blocks.shape[0]
+    kind = rng.integers(0, 3, m)  # azimuths: turning, random below 360 deg, anything
+    start = rng.integers(0, 36000, m)[:, None]
+    az = np.where(kind[:, None] == 0, (start + rng.integers(0, 60, (m, 1)) * np.arange(12))
+                  % 36000, rng.integers(0, np.where(kind == 1, 36000, 65536)[:, None], (m, 12)))
+    blocks[:, :, 2:4] = az.astype('<u2').view(np.uint8).reshape(m, 12, 2)
+    modes = np.array([0x37, 0x38, 0x39, 0x00, 0xFF], np.uint8)
+    sh[:, 1204] = modes[rng.integers(0, modes.size, m)]
+    out[shaped] = sh
+    # random corruption: ~3 bytes per packet, anywhere
+    rows = rng.integers(0, n, 3 * n)
+    out[rows, rng.integers(0, vlp16.DATA_PACKET_SIZE, 3 * n)] = rng.integers(0, 256, 3 * n)
+    return out
+
+
+def test_thousands_of_random_and_corrupted_packets_decode_without_escaping_errors() -> None:
+    rng = np.random.default_rng(7)
+    n = 4000
+    payloads = _random_packets(rng, n)
+    cfg = Vlp16DecoderConfig(min_range_m=0.4, max_range_m=130.0)
+    out = Vlp16Decoder(cfg).decode(payloads, np.arange(n, dtype=np.int64) * 663_552)
+    info = out.packets
+    # many decode (valid flags and mode), the rest are counted with a reason
+    assert 0.15 * n < out.n_valid < 0.8 * n  # (measured 1099 of 4000)
+    assert set(np.unique(info['reason'][~info['valid']]).tolist()) <= {
+        REASON_FLAG, REASON_RETURN_MODE, REASON_AZIMUTH}
+    assert int(info['n_points'].sum()) == out.points.size > 100_000
+    pts = out.points
+    r = np.linalg.norm(xyz(pts), axis=1)
+    assert np.all(np.isfinite(xyz(pts))) and r.min() >= 0.38 and r.max() <= 130.02
+    assert pts['ring'].max() <= 15
+    assert set(np.unique(pts['return_type']).tolist()) <= {
+        RETURN_STRONGEST, RETURN_LAST, RETURN_SECOND_STRONGEST}
+    assert np.all((out.azimuth_deg >= 0.0) & (out.azimuth_deg < 360.0))
+    assert np.all(info['valid'][out.point_packet])
+    # and through the assembler, with receive times that jitter, stall and jump back
+    recv = 1_700_000_000_000_000_000 + np.cumsum(rng.integers(-2_000_000, 5_000_000, n))
+    asm = RevolutionAssembler()
+    revs = []
+    for a in range(0, n, 151):
+        revs += asm.push(payloads[a:a + 151], recv[a:a + 151])
+    tail = asm.flush()
+    revs += [tail] if tail is not None else []
+    assert asm.stats.packets == n and asm.stats.valid_packets == out.n_valid
+    assert sum(rev.n_points for rev in revs) <= out.points.size
+    for rev in revs:
+        assert rev.points.dtype == POINT_DTYPE
+        assert np.all(np.isfinite(rev.points['time']))

@@ -103,6 +103,26 @@ def test_udp_loopback_publishes_revolutions_goes_error_when_stale_and_recovers(
         sender.wait()
 
 
+def test_pcap_input_publishes_the_recording_with_its_capture_stamps_then_reports_the_end(
+        tmp_path, ros_env, probe, processes, shared_data) -> None:
+    pcap = shared_data / 'vlp16_strongest.pcap'
+    expected = _expected_counts(pcap)
+    first_capture_ns = next(p.stamp_ns for p in read_pcap(pcap) if p.kind == KIND_DATA)
+    clouds = probe.subscribe(TOPIC_POINTS, PointCloud2, SENSOR_QOS)
+    diags = probe.subscribe('/diagnostics', DiagnosticArray)
+    # 0.02 x recorded speed: the 0.11 s recording takes 5.5 s, its first cut comes ~2.7 s
+    # after start, time for discovery (best-effort clouds published before it are lost)
+    processes.append(NodeProcess.node('vlp16_driver', ros_env, tmp_path, parameters={
+        'input': 'pcap', 'pcap_path': str(pcap), 'pcap_rate': 0.02}))
+    wait_until(lambda: len(clouds) >= 2, 25.0, 'the two revolutions of the pcap')
+    assert [from_msg(m).size for m in clouds[:2]] == expected
+    # stamped on the capture clock (the recording's time), not the replay's
+    stamp0 = clouds[0].header.stamp.sec * 1_000_000_000 + clouds[0].header.stamp.nanosec
+    assert abs(stamp0 - first_capture_ns) < 0.2e9
+    wait_until(lambda: any('pcap finished' in s.message for s in _driver_status(diags)), 10.0,
+               'the end of the pcap on /diagnostics')
+
+
 def test_bad_parameter_exits_2_with_one_clear_line(tmp_path, ros_env) -> None:
     node = NodeProcess.node('vlp16_driver', ros_env, tmp_path,
                             parameters={'input': 'serial'})

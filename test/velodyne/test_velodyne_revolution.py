@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from ros_cw_safety.points import POINT_DTYPE
 from ros_cw_safety.velodyne.clock import HOUR_US, SensorClock
-from ros_cw_safety.velodyne.revolution import RevolutionAssembler, RevolutionConfig
+from ros_cw_safety.velodyne.revolution import CutWatch, RevolutionAssembler, RevolutionConfig
 from velodyne_test_packets import stream
 
 HOST0_NS = 1_700_000_000_000_000_000
@@ -151,3 +151,28 @@ def test_clock_mapping_survives_hour_rollover_filters_jitter_and_reports_jumps()
                              for i in range(100, more_s.size, 20)])
     assert clock.jumps == 1 and clock.state == 'locked'
     assert abs(int(mapped[-1]) - int(more_r[-1])) < 1_000_000
+
+
+def test_cut_watch_pushing_once_a_revolution_gives_the_same_revolutions_as_every_packet() -> None:
+    pkts = stream(700, rpm=600.0, start_deg=200.0, dual=True)  # 4.6 turns of dual return
+    payloads = np.stack([np.frombuffer(p, np.uint8) for p, _ in pkts])
+    stamps = np.array([HOST0_NS + t * 1000 for _, t in pkts], np.int64)
+    reference = RevolutionAssembler().push(payloads, stamps)
+    watch, asm, revs, start, pushes = CutWatch(), RevolutionAssembler(), [], 0, 0
+    for a in range(0, len(pkts), 30):  # 20 ms reads
+        if watch.passes_cut(payloads[a:a + 30]):
+            revs += asm.push(payloads[start:a + 30], stamps[start:a + 30])
+            start, pushes = a + 30, pushes + 1
+    assert pushes == len(revs) == len(reference) == 5  # the first one partial
+    for got, want in zip(revs, reference, strict=True):
+        assert got.stamp_ns == want.stamp_ns and got.n_packets == want.n_packets
+        np.testing.assert_array_equal(got.points.view(np.uint8), want.points.view(np.uint8))
+    # a packet arriving late across the cut is no wrap; after reset the next batch starts afresh
+    w = CutWatch(90.0)
+    before, after = payloads[[0]].copy(), payloads[[1]].copy()
+    before[0, 2:4] = np.array([8990], '<u2').view(np.uint8)  # 89.9 deg: just before the cut
+    after[0, 2:4] = np.array([9010], '<u2').view(np.uint8)
+    assert not w.passes_cut(before) and w.passes_cut(after)
+    assert not w.passes_cut(before)  # 0.2 deg back: reordered, not a turn
+    w.reset()
+    assert not w.passes_cut(after)
