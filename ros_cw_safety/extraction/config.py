@@ -110,7 +110,8 @@ class GroundConfig:
         validate(self)
         edges = tuple(float(e) for e in self.radial_edges_m)
         object.__setattr__(self, 'radial_edges_m', edges)
-        if len(edges) < 2 or any(b <= a for a, b in zip(edges, edges[1:], strict=False)) or edges[0] < 0:
+        rising = all(b > a for a, b in zip(edges, edges[1:], strict=False))
+        if len(edges) < 2 or not rising or edges[0] < 0:
             raise ConfigError('radial_edges_m: must be at least two increasing values >= 0')
 
 

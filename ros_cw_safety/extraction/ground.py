@@ -4,7 +4,8 @@ Ground: the papers' major horizontal plane (robust fit) and local ground that fo
 1. Major plane: MSAC over point triples drawn from the band around the prior plane (sensor
    height and tilt, then the previous revolution's plane), refined by least squares (PCA) on
    the inliers; between MSAC rounds (every ``refit_revolutions`` + 1) the previous plane is
-   only refined, while it keeps most of its inliers. It fixes "up" and the reference height ``h`` of every point.
+   only refined, while it keeps most of its inliers. It fixes "up" and the reference height
+   ``h`` of every point.
 2. Range-image slope criterion: a point joined to its ring neighbour in the same column by a
    segment steeper than ``vertical_angle_deg`` lies on an object surface (a person, a wall, a
    truck side), not on the ground, unless it is the foot of that segment on flat ground.
@@ -30,7 +31,6 @@ from ros_cw_safety.extraction.config import GroundConfig
 from ros_cw_safety.extraction.range_image import RangeImage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
-
 
 _MAX_VERTICAL_FRACTION = 0.7
 
