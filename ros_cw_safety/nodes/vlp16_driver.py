@@ -82,6 +82,10 @@ class Vlp16DriverConfig:
         'pcap replay speed: 1.0 = recorded speed, 0 = as fast as possible.', min=0.0,
         max=1000.0))
     pcap_loop: bool = field(default=False, metadata=meta('Replay the pcap in a loop.'))
+    pcap_wait_for_subscriber_s: float = field(default=0.0, metadata=meta(
+        'pcap: start the replay only once a subscriber of the clouds is matched, waiting at '
+        'most this long, s (0 = start at once; best-effort clouds sent before discovery are '
+        'lost).', min=0.0, max=600.0))
     frame_id: str = field(default=FRAME_SENSOR, metadata=meta('frame_id of the clouds.'))
     stamp_at: str = field(default='first', metadata=meta(
         "Stamp a revolution with its first or last point's time.", choices=('first', 'last')))
@@ -176,6 +180,11 @@ class Vlp16Driver(Node):
         hold_stamps = np.zeros(_MAX_HOLD_PACKETS, np.int64)
         hold_ok = np.zeros(_MAX_HOLD_PACKETS, bool)
         held, held_since = 0, 0.0
+        if pcap and self.cfg.pcap_wait_for_subscriber_s > 0:
+            deadline = time.monotonic() + self.cfg.pcap_wait_for_subscriber_s
+            while not self._stop.is_set() and time.monotonic() < deadline and \
+                    self.pub.get_subscription_count() == 0:
+                self._stop.wait(0.05)
         while not self._stop.is_set():
             t0 = time.monotonic()
             data, positions = self.source.read(timeout)

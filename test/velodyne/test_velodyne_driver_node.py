@@ -110,10 +110,10 @@ def test_pcap_input_publishes_the_recording_with_its_capture_stamps_then_reports
     first_capture_ns = next(p.stamp_ns for p in read_pcap(pcap) if p.kind == KIND_DATA)
     clouds = probe.subscribe(TOPIC_POINTS, PointCloud2, SENSOR_QOS)
     diags = probe.subscribe('/diagnostics', DiagnosticArray)
-    # 0.02 x recorded speed: the 0.11 s recording takes 5.5 s, its first cut comes ~2.7 s
-    # after start, time for discovery (best-effort clouds published before it are lost)
+    # (best-effort clouds published before discovery would be lost: wait for the subscriber)
     processes.append(NodeProcess.node('vlp16_driver', ros_env, tmp_path, parameters={
-        'input': 'pcap', 'pcap_path': str(pcap), 'pcap_rate': 0.02}))
+        'input': 'pcap', 'pcap_path': str(pcap), 'pcap_rate': 0.2,
+        'pcap_wait_for_subscriber_s': 20.0}))
     wait_until(lambda: len(clouds) >= 2, 25.0, 'the two revolutions of the pcap')
     assert [from_msg(m).size for m in clouds[:2]] == expected
     # stamped on the capture clock (the recording's time), not the replay's
