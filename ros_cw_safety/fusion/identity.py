@@ -1,37 +1,35 @@
 """
-Which worker is which track: iBeacon RSSI series matched to LiDAR tracks (pure core).
+Which worker is which track: iBeacon distance series matched to LiDAR tracks (pure core).
 
 The companion paper links each beacon UUID to a LiDAR track by pattern matching of the
-temporal distance series. Here that matching is a likelihood ratio under the known channel
-model, for every (beacon, track) pair over a sliding window:
+temporal distance series: RSSI ranging is biased and noisy, but its trend follows the
+worker's true distance to the receiver. Here, for every (beacon, track) pair over a sliding
+window:
 
-* **"this track is the beacon's worker"**: each sighting's RSSI is
-  ``TxPower - 10 n log10(d) + bias + e`` with ``d`` the track's distance to the receiver
-  antenna (moved with the machine by odometry) at the receive time, fading
-  ``e ~ N(0, rssi_sigma_db)``, the body between tag and antenna or not (a two-component
-  mixture, 0 or ``-body_loss_db``, no heading model) and rare deep dips (a broad outlier
-  component); the tag's bias ``~ N(bias_prior_db, bias_sigma_db)`` is marginalised on a grid.
-* **"the beacon's worker is not among the tracks"**: the same per-sighting channel, but the
-  level follows the worker's unknown distance: uniform in area between
-  ``untracked_min_m`` and ``untracked_max_m`` at first, then a random walk of
-  ``untracked_drift_db`` per sqrt(s) (a person walking) — the marginal likelihood of an
-  unseen worker, by an exact forward pass on a level grid. A track wins by predicting the
-  level *and* the changes better than "somewhere, walking anyhow"; a free-fitted level and
-  trend would explain every straight walk and is not used.
+1. the track's distance to the receiver antenna (moved with the machine by odometry) is
+   interpolated at each sighting's receive time; the path-loss model turns it into the RSSI
+   the beacon *should* have shown: ``RSS = TxPower - 10 n log10(d)``;
+2. the residuals (raw RSSI minus predicted, dB) get a per-beacon bias (MAP under a Gaussian
+   prior of ``bias_sigma_db``: a tag's calibration error) removed, and a robust Huber loss of
+   scale ``rssi_sigma_db`` (fading, body shadowing) is summed — the negative log-likelihood
+   of the pair. Level and trend both count: a track whose distance moves differently from
+   the beacon's leaves residuals no bias can absorb;
+3. one global assignment (Hungarian, with a "no track" option per beacon at
+   ``no_track_cost``) minimises the total mean loss per sample over all beacons (rows are
+   not weighted by sample count, so a beacon heard more often does not win a track from
+   one heard less often on volume alone);
+4. each assigned pair's *margin* is how much worse the best assignment without it is, times
+   the beacon's effective number of independent samples — a log-likelihood ratio against
+   the best alternative explanation. MATCHED needs
+   ``match_llr`` (default 4.0: 55:1 odds); a held match is kept down to ``keep_llr`` and enjoys a
+   ``hold_bonus_llr`` per sample in the assignment, so labels do not flip on noise; below
+   that the track and every other candidate of the beacon are AMBIGUOUS — never a guess.
 
-The log-likelihood ratios (plus ``tagged_track_llr``, the prior odds that a tracked person
-carries a tag) go into one joint assignment (Hungarian on minus the LLR, one "not tracked"
-column per beacon; a track may stay untagged). Each assigned pair's margin is how much
-less likely the best assignment *without* that pair is: a log posterior odds. MATCHED needs
-``match_llr`` (3.0: 95 %); a held match is kept down to ``keep_llr`` with a
-``hold_bonus_llr`` in the assignment, so labels do not flip on noise, and a label change
-always passes through AMBIGUOUS (``switch_hold_s``) — never a guess.
-
-Per track the result is MATCHED (worker, confidence = posterior of the margin), AMBIGUOUS (a
-beacon could be this track but not decisively), NO_CANDIDATE (no fused beacon fits: an
-untagged person or a non-person), or STALE (no sighting at all for ``sightings_stale_s``,
-or its matched beacon went silent). Beacons without a track are reported too (worker
-occluded or out of the LiDAR's view).
+Per track the result is MATCHED (worker, confidence = posterior odds of the margin),
+AMBIGUOUS (a beacon could be this track but not decisively), NO_CANDIDATE (no fused beacon
+fits: an untagged person or a non-person), or STALE (no sighting at all for
+``sightings_stale_s``, or its matched beacon went silent). Beacons without a track are
+reported too (worker occluded or out of the LiDAR's view).
 """
 
 from __future__ import annotations
@@ -42,14 +40,13 @@ from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
+
 from ros_cw_safety import contract
 from ros_cw_safety.ble.registry import Worker, WorkerRegistry
 from ros_cw_safety.config import meta, validate
-from scipy.optimize import linear_sum_assignment
-from scipy.special import logsumexp
 
 _BIG = 1e12
-_LN10_20 = 20.0 / math.log(10.0)
 
 
 @dataclass(frozen=True)
@@ -58,47 +55,61 @@ class FusionConfig:
 
     window_s: float = field(default=30.0, metadata=meta(
         'Sliding window of the distance-series matching.', min=2.0, max=120.0))
-    min_samples: int = field(default=3, metadata=meta(
+    min_samples: int = field(default=4, metadata=meta(
         'Sightings a pair needs in the window before it is a candidate.', min=2))
-    min_overlap_s: float = field(default=2.0, metadata=meta(
+    min_overlap_s: float = field(default=2.5, metadata=meta(
         'Time span of co-observation a pair needs before it is a candidate.', min=0.0))
     path_loss_exponent: float = field(default=2.0, metadata=meta(
         'n of RSS = TxPower - 10 n log10(d) (the paper: 2).', min=1.0, max=6.0))
-    rssi_sigma_db: float = field(default=4.5, metadata=meta(
-        'Per-advertisement RSSI fading (Gaussian, dB).', min=0.5, max=20.0))
+    rssi_sigma_db: float = field(default=5.0, metadata=meta(
+        'Per-advertisement RSSI noise (fading, plus body blocking changing as the worker '
+        'turns): scale of the robust loss.', min=0.5, max=20.0))
     body_loss_db: float = field(default=8.0, metadata=meta(
-        'Body blocking of a tag worn on the body when the worker faces away from the antenna '
-        '(second mixture component; 0: not modelled).', min=0.0, max=30.0))
-    blocked_prob: float = field(default=0.5, metadata=meta(
-        'Prior share of sightings through the body.', min=0.0, max=1.0))
-    outlier_prob: float = field(default=0.05, metadata=meta(
-        'Share of sightings that fit no model (deep fades, reflections).', min=0.0, max=0.5))
-    outlier_span_db: float = field(default=60.0, metadata=meta(
-        'Span of RSSI an outlier may take (its density is 1/span).', min=5.0, max=200.0))
+        'Body blocking of a tag worn in a front pocket when the worker faces away from the '
+        'antenna (0: not modelled).', min=0.0, max=30.0))
+    walking_speed_mps: float = field(default=0.4, metadata=meta(
+        'A track this fast is walking: its heading tells whether the body blocks the tag.',
+        min=0.05))
+    heading_window_s: float = field(default=1.0, metadata=meta(
+        'Span of track positions the walking heading is taken over.', min=0.1, max=10.0))
     bias_prior_db: float = field(default=0.0, metadata=meta(
-        'Expected offset of a tag\'s RSSI from the model (calibration).', min=-30.0, max=30.0))
-    bias_sigma_db: float = field(default=2.0, metadata=meta(
-        'Spread of a tag\'s offset (calibration error, how it is worn): prior of the bias, '
-        'marginalised.', min=0.1, max=20.0))
-    untracked_min_m: float = field(default=2.0, metadata=meta(
-        'Nearest distance to the antenna an untracked worker is expected at.', min=0.1))
-    untracked_max_m: float = field(default=40.0, metadata=meta(
-        'Farthest distance a worker is heard from (uniform in area in between).', min=1.0))
-    untracked_drift_db: float = field(default=1.5, metadata=meta(
-        'Random-walk spread of an untracked worker\'s level per sqrt(s) (dB; a worker '
-        'walking 1 m/s at 10 m changes it ~0.9 dB/s).', min=0.01, max=20.0))
-    tagged_track_llr: float = field(default=1.0, metadata=meta(
-        'Prior log-odds that a tracked person carries one of the beacons.',
-        min=-10.0, max=20.0))
+        'Expected offset of a tag\'s RSSI from the model (calibration), before it is learned.',
+        min=-30.0, max=30.0))
+    bias_sigma_db: float = field(default=3.0, metadata=meta(
+        'Spread of a tag\'s offset (calibration error, how it is worn): prior of the bias.',
+        min=0.1, max=20.0))
+    learned_bias_sigma_db: float = field(default=1.5, metadata=meta(
+        'Prior spread of a tag\'s bias once learned from its confident matches (a tag\'s '
+        'calibration is its own: a beacon must not jump to a track that needs another bias).',
+        min=0.1, max=20.0))
+    bias_learning_s: float = field(default=30.0, metadata=meta(
+        'Time constant of the per-tag bias learned while MATCHED.', min=1.0))
+    huber_k: float = field(default=1.5, metadata=meta(
+        'Huber threshold in sigmas: residuals beyond it count linearly.', min=0.5, max=10.0))
+    max_cost: float = field(default=1.5, metadata=meta(
+        'Gate: mean loss per sample above which a pair is no candidate (~0.45 = a perfect '
+        'fit with Gaussian noise).', min=0.2, max=20.0))
+    no_track_level_db: float = field(default=-24.0, metadata=meta(
+        'RSSI - TxPower expected of a worker who is not tracked (somewhere around 10 m, '
+        'half body-blocked): prior mean of the "not tracked" hypothesis.',
+        min=-80.0, max=0.0))
+    no_track_level_sigma_db: float = field(default=7.0, metadata=meta(
+        'Spread of that level (anywhere on the site).', min=0.5, max=40.0))
+    no_track_slope_db_per_s: float = field(default=0.5, metadata=meta(
+        'Spread of that level\'s trend (a worker walking 1 m/s at 10 m: ~1 dB/s).',
+        min=0.01, max=20.0))
+    tagged_track_llr: float = field(default=2.0, metadata=meta(
+        'Prior log-odds that a tracked person carries one of the beacons (an untagged '
+        'visitor is rarer than a tagged worker).', min=0.0, max=20.0))
     decorrelation_s: float = field(default=0.5, metadata=meta(
-        'Sightings closer than this are not independent evidence (fading lasts).',
+        'Sightings closer than this are not independent evidence (shadowing lasts).',
         min=0.01, max=10.0))
-    match_llr: float = field(default=3.0, metadata=meta(
-        'Log posterior odds of a pair over the best alternative to declare a new MATCHED '
-        '(3.0: 95 %).', min=0.1))
+    match_llr: float = field(default=4.5, metadata=meta(
+        'Log-likelihood margin over the best alternative to declare a new MATCHED.',
+        min=0.1))
     keep_llr: float = field(default=1.0, metadata=meta(
-        'Odds down to which an existing match is kept (hysteresis).', min=0.0))
-    hold_bonus_llr: float = field(default=1.5, metadata=meta(
+        'Margin down to which an existing match is kept (hysteresis).', min=0.0))
+    hold_bonus_llr: float = field(default=2.0, metadata=meta(
         'Log-likelihood bonus of the currently matched pair in the assignment.', min=0.0))
     lost_track_bonus_llr: float = field(default=3.0, metadata=meta(
         'Bonus of "not tracked" for a beacon whose matched track just ended (the worker is '
@@ -126,12 +137,10 @@ class FusionConfig:
 
     def __post_init__(self) -> None:
         validate(self)
-        from ros_cw_safety.errors import ConfigError
-
         if self.keep_llr > self.match_llr:
+            from ros_cw_safety.errors import ConfigError
+
             raise ConfigError('keep_llr: must be <= match_llr')
-        if self.untracked_max_m <= self.untracked_min_m:
-            raise ConfigError('untracked_max_m: must be > untracked_min_m')
 
 
 @dataclass(frozen=True)
@@ -185,13 +194,14 @@ class FusionResult:
 
 @dataclass(frozen=True)
 class PairScore:
-    """Fit of one beacon's window to one track's distance series."""
+    """Fit of one beacon's series to one track's distance series."""
 
-    n: int  # co-observed sightings
-    bias_db: float  # posterior mean of the tag's bias
-    # log-likelihood ratio (nats) of "this track is the beacon's worker" against "the
-    # worker is not tracked", over the co-observed sightings: > 0 favours the track
-    llr: float
+    n: int
+    mean_loss: float  # robust loss per sighting (~0.45 for a perfect fit)
+    bias_db: float
+    # negative log-likelihood ratio (nats) of "this track is the beacon's worker" against
+    # "the worker is not tracked", over the co-observed sightings: < 0 favours the track
+    cost: float
 
 
 class _BeaconSeries:
@@ -222,32 +232,18 @@ class _TrackSeries:
         return self._arrays
 
 
-def _log_mixture(x: np.ndarray, cfg: FusionConfig) -> np.ndarray:
-    """
-    Log-density of RSSI residuals ``x`` (dB, observed minus the unblocked model level).
-
-    Fading N(0, sigma) around either the clear or the body-blocked level, or an outlier.
-    """
-    s = cfg.rssi_sigma_db
-    c = -0.5 * math.log(2 * math.pi * s * s)
-    p_b = cfg.blocked_prob if cfg.body_loss_db > 0.0 else 0.0
-    z0 = x / s
-    z1 = (x + cfg.body_loss_db) / s
-    lo = math.log(max(cfg.outlier_prob, 1e-12) / cfg.outlier_span_db)
-    comps = [c + math.log(max(1.0 - cfg.outlier_prob, 1e-12)) + math.log(max(1 - p_b, 1e-12))
-             - 0.5 * z0 * z0, np.full_like(x, lo)]
-    if p_b > 0.0:
-        comps.append(c + math.log(max(1.0 - cfg.outlier_prob, 1e-12)) + math.log(p_b)
-                     - 0.5 * z1 * z1)
-    return np.logaddexp.reduce(np.stack(comps), axis=0)
+def huber(x: np.ndarray, k: float) -> np.ndarray:
+    """Huber loss of standardised residuals: x^2/2 inside k, linear outside."""
+    a = np.abs(x)
+    return np.where(a <= k, 0.5 * x * x, k * (a - 0.5 * k))
 
 
 class IdentityFusion:
-    """Beacon RSSI series x track distance series -> identities (no ROS, no clock)."""
+    """Beacon distance series x track distance series -> identities (no ROS, no clock)."""
 
     def __init__(self, cfg: FusionConfig | None = None,
                  registry: WorkerRegistry | None = None) -> None:
-        self.cfg = cfg = cfg or FusionConfig()
+        self.cfg = cfg or FusionConfig()
         self.registry = registry or WorkerRegistry()
         self._beacons: dict[str, _BeaconSeries] = {}
         self._tracks: dict[int, _TrackSeries] = {}
@@ -255,33 +251,12 @@ class IdentityFusion:
         self._silent: dict[int, str] = {}  # track -> its matched beacon that went silent
         self._released: dict[tuple[str, int], int] = {}  # ended match -> end stamp
         self._score_cache: dict[tuple[str, int], tuple[tuple, PairScore | None]] = {}
-        self._untracked_cache: dict[tuple[str, int, int, int], float] = {}
         self._lost: dict[str, int] = {}  # beacon -> when its matched track ended
         self._last_sighting_ns: int | None = None
+        # beacon -> (learned bias dB, seconds of confident matching behind it)
+        self._bias: dict[str, tuple[float, float]] = {}
         self._last_update_ns: int | None = None
         self.counters = {'sightings': 0, 'sightings_unfused': 0, 'updates': 0}
-        # Bias grid (dB) and its Gaussian prior (log weights, normalised on the grid).
-        half = 4.0 * cfg.bias_sigma_db
-        step = min(0.5, cfg.bias_sigma_db / 2.0)
-        self._bias_grid = cfg.bias_prior_db + np.arange(-half, half + 1e-9, step)
-        lp = -0.5 * ((self._bias_grid - cfg.bias_prior_db) / cfg.bias_sigma_db) ** 2
-        self._bias_logprior = lp - logsumexp(lp)
-        # Level grid of an untracked worker (unblocked RSSI - TxPower, dB, bias included)
-        # and its prior: distance uniform in area between min and max (p(d) ~ d, so
-        # p(level) ~ d^2), blurred by the tag's bias.
-        dz = cfg.antenna_height_above_beacon_m
-        n10 = 10.0 * cfg.path_loss_exponent
-        lv_hi = -n10 * math.log10(math.hypot(cfg.untracked_min_m, dz))
-        lv_lo = -n10 * math.log10(math.hypot(cfg.untracked_max_m, dz))
-        pad = 2.0 * cfg.bias_sigma_db
-        self._levels = np.arange(lv_lo - pad, lv_hi + pad + 1e-9, 1.0)
-        d = 10.0 ** (-self._levels / n10)
-        inside = (self._levels >= lv_lo) & (self._levels <= lv_hi)
-        prior = np.where(inside, d * d, 0.0)
-        kern = np.exp(-0.5 * ((self._levels[:, None] - self._levels[None, :])
-                              / cfg.bias_sigma_db) ** 2)
-        prior = kern @ prior
-        self._level_prior = prior / prior.sum()
 
     # --- inputs ---------------------------------------------------------------------------
     def add_sighting(self, beacon: str, stamp_ns: int, rssi_dbm: float, tx_power_dbm: float,
@@ -360,115 +335,143 @@ class IdentityFusion:
             w[1:] = np.minimum(np.diff(t) * 1e-9 / self.cfg.decorrelation_s, 1.0)
         return w
 
-    def path_loss_db(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Path loss (dB) the track predicts at sighting times ``t``."""
+    def expected_loss_db(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """
+        Path loss + body loss (dB) the track predicts at sighting times ``t``.
+
+        The tag is worn on the body: when the worker walks away from the machine the body is
+        between tag and antenna (``body_loss_db``), walking towards it there is none; standing,
+        the last walking heading is kept, and before any walking half of it is expected.
+        """
         cfg = self.cfg
         tf, ts = tt.astype(float), t.astype(float)
         x, y = np.interp(ts, tf, xy[:, 0]), np.interp(ts, tf, xy[:, 1])
         ax, ay = np.interp(ts, tf, xy[:, 2]), np.interp(ts, tf, xy[:, 3])
         dz = cfg.antenna_height_above_beacon_m
         d = np.sqrt((x - ax) ** 2 + (y - ay) ** 2 + dz * dz)
-        return 10.0 * cfg.path_loss_exponent * np.log10(np.maximum(d, 0.1))
+        loss = 10.0 * cfg.path_loss_exponent * np.log10(np.maximum(d, 0.1))
+        if cfg.body_loss_db <= 0.0:
+            return loss
+        h = 0.5 * cfg.heading_window_s * 1e9
+        lo, hi = np.maximum(ts - h, tf[0]), np.minimum(ts + h, tf[-1])
+        span = np.maximum((hi - lo) * 1e-9, 1e-3)
+        vx = (np.interp(hi, tf, xy[:, 0]) - np.interp(lo, tf, xy[:, 0])) / span
+        vy = (np.interp(hi, tf, xy[:, 1]) - np.interp(lo, tf, xy[:, 1])) / span
+        speed = np.hypot(vx, vy)
+        to_rx = np.hypot(ax - x, ay - y)
+        cos_off = (vx * (ax - x) + vy * (ay - y)) / np.maximum(speed * to_rx, 1e-9)
+        off = np.arccos(np.clip(cos_off, -1.0, 1.0))
+        u = np.clip((off - math.pi / 3) / (math.pi / 3), 0.0, 1.0)
+        walking = speed >= cfg.walking_speed_mps
+        blocked = np.where(walking, u * u * (3 - 2 * u), 0.5)
+        # A worker who stopped most likely still faces the way they walked (until they walk
+        # again); the relative bearing is kept, so the swinging antenna is accounted for.
+        last = np.maximum.accumulate(np.where(walking, np.arange(ts.size), -1))
+        stopped = ~walking & (last >= 0)
+        blocked[stopped] = blocked[last[stopped]]
+        return loss + cfg.body_loss_db * blocked
 
-    def _co_observed(self, t: np.ndarray, track: _TrackSeries) -> np.ndarray | None:
-        """Mask of the sightings a track covers (no long gap), None if too few."""
+    def score(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
+              track: _TrackSeries, prior: tuple[float, float] | None = None
+              ) -> PairScore | None:
+        """Fit of a beacon window to a track; None without enough co-observation."""
         cfg = self.cfg
-        tt, _ = track.arrays()
+        tt, xy = track.arrays()
         if tt.size < 2:
             return None
         inside = (t >= tt[0]) & (t <= tt[-1])
-        if inside.sum() < cfg.min_samples:
+        if not inside.any():
             return None
-        j = np.clip(np.searchsorted(tt, t), 1, tt.size - 1)
-        ok = inside & ((tt[j] - tt[j - 1]) * 1e-9 <= cfg.track_max_gap_s)
+        t_in = t[inside]
+        j = np.clip(np.searchsorted(tt, t_in), 1, tt.size - 1)
+        ok = (tt[j] - tt[j - 1]) * 1e-9 <= cfg.track_max_gap_s
         if ok.sum() < cfg.min_samples:
             return None
-        t_ok = t[ok]
+        t_ok = t_in[ok]
         if (t_ok[-1] - t_ok[0]) * 1e-9 < cfg.min_overlap_s:
             return None
-        return ok
-
-    def track_loglik(self, t: np.ndarray, r: np.ndarray, w: np.ndarray,
-                     track: _TrackSeries) -> tuple[float, float]:
-        """(log-likelihood, posterior mean bias) of ``r`` = RSSI - TxPower under a track."""
-        tt, xy = track.arrays()
-        x = r + self.path_loss_db(tt, xy, t)  # residual before the bias
-        ll = (w[:, None] * _log_mixture(x[:, None] - self._bias_grid[None, :], self.cfg)
-              ).sum(axis=0) + self._bias_logprior
-        tot = float(logsumexp(ll))
-        post = np.exp(ll - tot)
-        return tot, float(post @ self._bias_grid)
-
-    def untracked_loglik(self, t: np.ndarray, r: np.ndarray, w: np.ndarray) -> float:
-        """
-        Log marginal likelihood of ``r`` if the worker is nowhere among the tracks.
-
-        Forward pass of a hidden level on a grid: prior uniform in area, random walk of
-        ``untracked_drift_db`` per sqrt(s) between sightings, the same channel mixture.
-        """
-        cfg = self.cfg
-        lv = self._levels
-        emis = w[:, None] * _log_mixture(r[:, None] - lv[None, :], cfg)
-        dt = np.diff(t.astype(float)) * 1e-9
-        diff2 = (lv[:, None] - lv[None, :]) ** 2
-        alpha = self._level_prior.copy()
-        total = 0.0
-        for k in range(r.size):
-            if k:
-                s2 = cfg.untracked_drift_db ** 2 * max(dt[k - 1], 1e-3) + 0.05
-                kern = np.exp(-0.5 * diff2 / s2)
-                kern /= kern.sum(axis=0, keepdims=True)
-                alpha = kern @ alpha
-            e = emis[k]
-            m = float(e.max())
-            alpha = alpha * np.exp(e - m)
-            s = float(alpha.sum())
-            if s <= 0.0:
-                return -_BIG
-            total += math.log(s) + m
-            alpha /= s
-        return total
-
-    def score(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
-              track: _TrackSeries, beacon: str = '') -> PairScore | None:
-        """LLR of a beacon window against a track; None without enough co-observation."""
-        ok = self._co_observed(t, track)
-        if ok is None:
-            return None
-        t_ok, r = t[ok], rss[ok] - tx[ok]
+        predicted = tx[inside][ok] - self.expected_loss_db(tt, xy, t_ok)
+        r = rss[inside][ok] - predicted
         w = self._weights(t_ok)
-        ll_t, bias = self.track_loglik(t_ok, r, w, track)
-        return PairScore(int(r.size), bias, ll_t - self._untracked(beacon, t_ok, r, w))
-
-    def _untracked(self, beacon: str, t: np.ndarray, r: np.ndarray,
-                   w: np.ndarray) -> float:
-        # A beacon's sightings only grow in time order: first, last and count name a subset.
-        key = (beacon, int(t[0]), int(t[-1]), int(t.size))
-        hit = self._untracked_cache.get(key)
-        if hit is None:
-            hit = self._untracked_cache[key] = self.untracked_loglik(t, r, w)
-        return hit
+        # The track hypothesis: residuals around a tag bias with the learned (or default)
+        # prior; the alternative "not tracked": the beacon's own level, constant, anywhere on
+        # the site. A track wins by predicting the level and, above all, the trend.
+        mu, learned_s = prior if prior is not None else (cfg.bias_prior_db, 0.0)
+        a = min(learned_s / cfg.bias_learning_s, 1.0)
+        sigma_b = cfg.bias_sigma_db + a * (cfg.learned_bias_sigma_db - cfg.bias_sigma_db)
+        bias, c_track, mean_loss = self._robust_fit(r, w, mu, sigma_b)
+        c_free = self._free_fit(rss[inside][ok] - tx[inside][ok], w, t_ok)
+        cost = c_track - c_free - cfg.tagged_track_llr
+        return PairScore(int(r.size), mean_loss, bias, cost)
 
     def _cached_score(self, key: str, tid: int, t: np.ndarray, rss: np.ndarray,
-                      tx: np.ndarray) -> PairScore | None:
+                      tx: np.ndarray, prior: tuple[float, float] | None) -> PairScore | None:
         """
-        :meth:`score`, reused while the window did not change.
+        :meth:`score`, reused while neither the window nor the prior changed.
 
         A pair's score only depends on the track at the sighting times, so once the track
-        runs past the last sighting it is final.
+        runs past the last sighting (plus half the heading window) it is final.
         """
         track = self._tracks[tid]
         tt, _ = track.arrays()
         if t.size == 0 or tt.size == 0:
             return None
-        k = (int(t[0]), int(t[-1]), int(t.size), int(tt[0]))
+        k = (int(t[0]), int(t[-1]), int(t.size), int(tt[0]), prior)
         hit = self._score_cache.get((key, tid))
         if hit is not None and hit[0] == k:
             return hit[1]
-        sc = self.score(t, rss, tx, track, key)
-        if tt[-1] >= t[-1]:
+        sc = self.score(t, rss, tx, track, prior)
+        if tt[-1] >= t[-1] + 0.5 * self.cfg.heading_window_s * 1e9:
             self._score_cache[(key, tid)] = (k, sc)
         return sc
+
+    def _free_fit(self, r: np.ndarray, w: np.ndarray, t: np.ndarray) -> float:
+        """
+        Cost (nats) of "not tracked": the beacon's level follows a line of its own.
+
+        An untracked worker can be anywhere and walk anyhow, so level and slope are free
+        within wide priors (the Occam factors of fitting them are what a track saves by
+        predicting the level and the trend).
+        """
+        cfg = self.cfg
+        sig2 = cfg.rssi_sigma_db ** 2
+        x = (t - t.mean()) * 1e-9
+        X = np.stack([np.ones_like(x), x], axis=1)
+        m = np.array([cfg.no_track_level_db, 0.0])
+        P = np.diag([cfg.no_track_level_sigma_db ** -2, cfg.no_track_slope_db_per_s ** -2])
+        theta = np.array([float(np.median(r)), 0.0])
+        for _ in range(3):
+            z = np.abs(r - X @ theta) / cfg.rssi_sigma_db
+            h = w * np.minimum(1.0, cfg.huber_k / np.maximum(z, 1e-9))
+            A = (X.T * h) @ X / sig2 + P
+            theta = np.linalg.solve(A, (X.T * h) @ r / sig2 + P @ m)
+        loss = huber((r - X @ theta) / cfg.rssi_sigma_db, cfg.huber_k)
+        dev = theta - m
+        A = (X.T * w) @ X / sig2 + P
+        occam = 0.5 * (np.linalg.slogdet(A)[1] - np.linalg.slogdet(P)[1])
+        return float(np.sum(w * loss) + 0.5 * dev @ P @ dev + occam)
+
+    def _robust_fit(self, r: np.ndarray, w: np.ndarray, mu: float,
+                    sigma_prior: float) -> tuple[float, float, float]:
+        """
+        Robust MAP offset of residuals ``r`` under N(mu, sigma_prior^2).
+
+        Returns (offset, cost in nats: weighted Huber loss + prior + Occam factor of the
+        fitted offset, mean loss per sighting).
+        """
+        cfg = self.cfg
+        sig2, prec = cfg.rssi_sigma_db ** 2, 1.0 / sigma_prior ** 2
+        off = float(np.median(r))
+        for _ in range(3):  # IRLS of the Huber loss with the Gaussian prior
+            z = np.abs(r - off) / cfg.rssi_sigma_db
+            h = w * np.minimum(1.0, cfg.huber_k / np.maximum(z, 1e-9))
+            off = float((np.sum(h * r) / sig2 + mu * prec) / (np.sum(h) / sig2 + prec))
+        loss = huber((r - off) / cfg.rssi_sigma_db, cfg.huber_k)
+        n_eff = float(w.sum())
+        wl = float(np.sum(w * loss))
+        cost = (wl + 0.5 * (off - mu) ** 2 * prec
+                + 0.5 * math.log1p(n_eff * sigma_prior ** 2 / sig2))
+        return off, cost, wl / n_eff
 
     # --- the update -----------------------------------------------------------------------
     def update(self, tracks: Sequence[TrackObs], stamp_ns: int,
@@ -478,9 +481,6 @@ class IdentityFusion:
         self.counters['updates'] += 1
         self._add_tracks(tracks, stamp_ns, antenna_xy)
         self._trim(stamp_ns, {t.track_id for t in tracks})
-        horizon = stamp_ns - int(cfg.window_s * 1e9)
-        self._untracked_cache = {k: v for k, v in self._untracked_cache.items()
-                                 if k[1] >= horizon}
         ids = [t.track_id for t in tracks]
         stale_all = (self._last_sighting_ns is None
                      or (stamp_ns - self._last_sighting_ns) * 1e-9 > cfg.sightings_stale_s)
@@ -507,34 +507,38 @@ class IdentityFusion:
         self._lost = {b: v for b, v in self._lost.items() if stamp_ns - v < lost_ns}
         cand_tracks = [t.track_id for t in tracks if t.object_class in cfg.candidate_classes]
         nb, nk = len(live_beacons), len(cand_tracks)
-        # Costs: minus the log posterior odds of each pair against "beacon not tracked,
-        # track untagged" (the right block: 0 unless the beacon's track just ended); the
-        # assignment maximises the joint posterior.
+        # Costs are nats against "not tracked" (the diagonal block on the right, 0 unless the
+        # beacon's track just ended): the assignment maximises the joint likelihood.
         cost = np.full((nb, nk + nb), _BIG)
-        pair_llr = np.full((nb, nk), -_BIG)
+        pair_cost = np.full((nb, nk), _BIG)
+        biases = np.zeros((nb, nk))
         for i, key in enumerate(live_beacons):
             t, rss, tx = self._beacon_window(self._beacons[key], stamp_ns)
             lost = self._lost.get(key)
             cost[i, nk + i] = 0.0 if lost is None else -cfg.lost_track_bonus_llr * (
                 1.0 - (stamp_ns - lost) / max(lost_ns, 1))
+            prior = self._bias.get(key)
+            if prior is not None:  # quantised: scores stay cached while it barely moves
+                prior = (round(prior[0], 1), float(min(round(prior[1]), cfg.bias_learning_s)))
             for j, tid in enumerate(cand_tracks):
-                sc = self._cached_score(key, tid, t, rss, tx)
-                if sc is None:
+                sc = self._cached_score(key, tid, t, rss, tx, prior)
+                if sc is None or sc.mean_loss > cfg.max_cost:
                     continue
-                pair_llr[i, j] = sc.llr + cfg.tagged_track_llr
-                cost[i, j] = -pair_llr[i, j] - (cfg.hold_bonus_llr
-                                                if self._held.get(key) == tid else 0.0)
+                biases[i, j] = sc.bias_db
+                pair_cost[i, j] = sc.cost
+                cost[i, j] = sc.cost - (cfg.hold_bonus_llr if self._held.get(key) == tid
+                                        else 0.0)
         # A track MATCHED to beacon B stays B's while B's own evidence for it holds: another
         # beacon fitting it slightly better (a lost worker's beacon, say) cannot take it.
         col = {tid: j for j, tid in enumerate(cand_tracks)}
         row = {key: i for i, key in enumerate(live_beacons)}
         for b, tid in self._held.items():
             i, j = row.get(b), col.get(tid)
-            if i is not None and j is not None and pair_llr[i, j] > 0.0:
+            if i is not None and j is not None and pair_cost[i, j] < 0.0:
                 keep = cost[i, j]
                 cost[:, j] = _BIG
                 cost[i, j] = keep
-        fits = pair_llr > 0.0
+        fits = pair_cost < 0.0
         status: dict[int, Identity] = {}
         beacon_status: dict[str, str] = {}
         if nb:
@@ -543,7 +547,7 @@ class IdentityFusion:
             matched: dict[str, int] = {}
             ambiguous_beacons: set[int] = set()
             unassigned: list[int] = []
-            for i, j in zip(rows, cols, strict=True):
+            for i, j in zip(rows, cols):
                 key = live_beacons[i]
                 if j >= nk:
                     unassigned.append(i)
@@ -551,7 +555,7 @@ class IdentityFusion:
                 forbidden = cost.copy()
                 forbidden[i, j] = _BIG
                 r2, c2 = linear_sum_assignment(forbidden)
-                # How much less likely the best explanation without this pair is.
+                # How much less likely the best explanation without this pair is: an LLR.
                 margin = float(forbidden[r2, c2].sum() - best)
                 tid = cand_tracks[j]
                 held = self._held.get(key) == tid
@@ -559,6 +563,7 @@ class IdentityFusion:
                 if margin >= (cfg.keep_llr if held else cfg.match_llr) and not switching:
                     matched[key] = tid
                     self._lost.pop(key, None)
+                    self._learn_bias(key, float(biases[i, j]), stamp_ns)
                     conf = 1.0 / (1.0 + math.exp(-min(margin, 50.0)))
                     w = self._beacons[key].worker
                     status[tid] = Identity(tid, contract.IDENTITY_MATCHED, conf, key, w)
@@ -583,7 +588,7 @@ class IdentityFusion:
             for b, tid in self._held.items():
                 if matched.get(b) != tid:
                     self._released[(b, tid)] = stamp_ns
-            for tid in matched.values():
+            for b, tid in matched.items():
                 self._silent.pop(tid, None)
             self._held = matched
         else:
@@ -604,6 +609,13 @@ class IdentityFusion:
             st = beacon_status.get(key, contract.IDENTITY_STALE)
             reports.append(BeaconReport(key, st, s.distance_m, s.t[-1], s.worker))
         return FusionResult(stamp_ns, result_tracks, reports)
+
+    def _learn_bias(self, beacon: str, bias_db: float, stamp_ns: int) -> None:
+        dt = 0.0 if self._last_update_ns is None else max(
+            0.0, min((stamp_ns - self._last_update_ns) * 1e-9, 1.0))
+        mu, seconds = self._bias.get(beacon, (bias_db, 0.0))
+        a = min(dt / max(seconds + dt, 1e-9), dt / self.cfg.bias_learning_s) if dt else 0.0
+        self._bias[beacon] = (mu + a * (bias_db - mu), min(seconds + dt, 1e6))
 
     def matches(self) -> dict[str, int]:
         """Current beacon -> track matches."""
