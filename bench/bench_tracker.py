@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -19,6 +21,8 @@ def main() -> int:
     ap.add_argument('--tracks', type=int, default=20)
     ap.add_argument('--revolutions', type=int, default=600)
     ap.add_argument('--association', default=ASSOCIATION_HUNGARIAN)
+    ap.add_argument('--twist', action='store_true',
+                    help='with a 30 deg/s swing twist (per-candidate scan-time poses)')
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     p0 = rng.uniform(-20, 20, (args.tracks, 2))
@@ -26,15 +30,21 @@ def main() -> int:
     tracker = Tracker(TrackerConfig(association=args.association))
     frames = [candidates([tuple(p) for p in p0 + v * 0.1 * k
                           + rng.normal(0, 0.05, p0.shape)]) for k in range(args.revolutions)]
-    times = []
+    times, cpu = [], []
+    twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, math.radians(30.0)]) if args.twist else None
     for k, f in enumerate(frames):
-        t = time.perf_counter()
-        out = tracker.update(f, stamp(k), np.eye(4))
+        t, c = time.perf_counter(), time.thread_time()
+        out = tracker.update(f, stamp(k), np.eye(4), twist)
+        cpu.append(time.thread_time() - c)
         times.append(time.perf_counter() - t)
     ms = np.array(times[10:]) * 1e3
-    print(f'tracks={len(out)} association={args.association} revolutions={len(ms)} '
-          f'median={np.median(ms):.3f} ms p95={np.percentile(ms, 95):.3f} ms '
-          f'ids_born={tracker.counters.tracks_born}')
+    cpu_ms = np.array(cpu[10:]) * 1e3
+    # Wall time suffers from the other processes on a shared machine; the thread CPU time is
+    # the tracker's own cost.
+    print(f'tracks={len(out)} association={args.association} twist={args.twist} '
+          f'revolutions={len(ms)} median={np.median(ms):.3f} ms p95={np.percentile(ms, 95):.3f} '
+          f'ms cpu_median={np.median(cpu_ms):.3f} ms ids_born={tracker.counters.tracks_born} '
+          f'load={os.getloadavg()[0]:.2f}')
     return 0
 
 

@@ -52,6 +52,18 @@ class OdometryConfig:
         'Rotation standard deviation of a good registration, deg.', min=1e-4))
     degraded_std_factor: float = field(default=30.0, metadata=meta(
         'Covariance std multiplier of a degenerate or reset revolution.', min=1.0))
+    ground_thinning: bool = field(default=True, metadata=meta(
+        'Register only every ground_keep_every-th ground point: KISS-ICP is point-to-point, and '
+        'the dense ground rings of a level scanner pin the yaw at the predicted value (they '
+        'match at any yaw), so a swing is under-corrected and a still scanner drifts.'))
+    ground_keep_every: int = field(default=20, metadata=meta(
+        'One of this many ground-like source points is kept (z, roll and pitch stay '
+        'constrained).', min=1, max=1000))
+    ground_cell_m: float = field(default=1.0, metadata=meta(
+        'Horizontal cell of the ground-like test: a cell whose points span less than '
+        'ground_band_m in height is bare ground, m.', min=0.1))
+    ground_band_m: float = field(default=0.25, metadata=meta(
+        'Height span of a bare-ground cell, m.', min=0.01))
     exclude_movers: bool = field(default=False, metadata=meta(
         'Remove tracked movers (workers, bucket, vehicles) from the registration input; off: '
         'KISS-ICP\'s adaptive threshold and robust kernel alone reject them (compare with '

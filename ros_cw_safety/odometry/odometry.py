@@ -13,9 +13,12 @@ components, but checks the result before committing it::
     point-to-plane observability   -> degenerate flag (inflated covariance)
     commit: threshold, map, velocity
 
-Poses are 4x4 float64, odom <- velodyne. ``odom`` is the sensor pose at the first revolution.
-KISS-ICP deskews to the revolution's last point; the pose reported for a revolution is moved
-back to its first point (the revolution's stamp) along the constant-velocity motion.
+Poses are 4x4 float64, odom <- velodyne. ``odom`` is the sensor pose at the first revolution's
+stamp (its first point): the first result is identity. KISS-ICP deskews to the revolution's
+last point and its map frame is the sensor at the end of the first revolution; the wrapper moves
+every reported pose back to its revolution's first point along the constant-velocity motion, and
+from the map frame into odom with the motion during the first revolution (estimated from the
+second registration's velocity; exact for a still scanner or a constant swing).
 """
 
 from __future__ import annotations
@@ -131,6 +134,31 @@ def constraint_eigenvalues(points: np.ndarray) -> tuple[float, float]:
     return float(np.linalg.eigvalsh(ht)[0]), float(np.linalg.eigvalsh(hr)[0])
 
 
+def thin_ground(frame: np.ndarray, source: np.ndarray, cell_m: float, band_m: float,
+                keep_every: int) -> np.ndarray:
+    """
+    ``source`` without all but every ``keep_every``-th ground-like point.
+
+    Ground-like: in a ``cell_m`` column of ``frame`` whose points span less than ``band_m`` in
+    height (bare ground: a wall, a person or a truck side spans more), and within ``band_m`` of
+    the column's lowest point.
+    """
+    key = np.floor(frame[:, :2] / cell_m).astype(np.int64)
+    key = key[:, 0] * 2_000_003 + key[:, 1]
+    cells, inv = np.unique(key, return_inverse=True)
+    lo = np.full(len(cells), np.inf)
+    hi = np.full(len(cells), -np.inf)
+    np.minimum.at(lo, inv, frame[:, 2])
+    np.maximum.at(hi, inv, frame[:, 2])
+    sk = np.floor(source[:, :2] / cell_m).astype(np.int64)
+    sk = sk[:, 0] * 2_000_003 + sk[:, 1]
+    j = np.clip(np.searchsorted(cells, sk), 0, len(cells) - 1)
+    ground = (cells[j] == sk) & (hi[j] - lo[j] < band_m) & (source[:, 2] - lo[j] < band_m)
+    keep = ~ground
+    keep[np.flatnonzero(ground)[::keep_every]] = True
+    return source[keep]
+
+
 class LidarOdometry:
     """KISS-ICP odometry, one ``register`` per revolution."""
 
@@ -165,6 +193,12 @@ class LidarOdometry:
         self._last_delta = np.eye(4)
         self._last_ns: int | None = None
         self._last_span_s = 0.0
+        # odom <- map: KISS-ICP's map frame is the sensor at the end of the first revolution;
+        # odom is the sensor at its stamp (first point). Known once the second registration
+        # gives the velocity (identity for a still scanner).
+        self._odom_from_map = np.eye(4)
+        self._results = 0
+        self._first_span_s = 0.0
 
     def reset(self) -> None:
         """Start over: odom becomes the sensor pose at the next revolution."""
@@ -172,12 +206,12 @@ class LidarOdometry:
 
     @property
     def pose_end(self) -> np.ndarray:
-        """The last committed pose (last point of the last revolution)."""
-        return self._last_pose.copy()
+        """The last committed pose (last point of the last revolution), odom."""
+        return self._odom_from_map @ self._last_pose
 
     def predicted_pose(self) -> np.ndarray:
-        """Constant-velocity prediction of the next revolution's end pose."""
-        return self._last_pose @ self._last_delta
+        """Constant-velocity prediction of the next revolution's end pose, odom."""
+        return self._odom_from_map @ self._last_pose @ self._last_delta
 
     def register(self, points: np.ndarray, stamp_ns: int,
                  movers_odom: np.ndarray | None = None) -> OdometryResult:
@@ -209,22 +243,34 @@ class LidarOdometry:
         span = float(times.max() - times.min()) if len(times) else 0.0
         stamps = times if c.deskew and span > _MIN_DESKEW_SPAN_S else np.zeros(0)
         frame = self._preprocessor.preprocess(xyz, stamps, self._last_delta)
-        initial_guess = self.predicted_pose()
+        initial_guess = self._last_pose @ self._last_delta  # map frame
 
         n_excluded = 0
         if c.exclude_movers and movers_odom is not None and len(movers_odom) and len(frame):
-            keep = self._outside_movers(frame, np.asarray(movers_odom, float), initial_guess)
+            keep = self._outside_movers(frame, np.asarray(movers_odom, float),
+                                        self._odom_from_map @ initial_guess)
             n_excluded = int((~keep).sum())
             frame = frame[keep]
 
         frame_down = voxel_down_sample(frame, c.voxel_size_m * 0.5) if len(frame) else frame
         source = voxel_down_sample(frame_down, c.voxel_size_m * 1.5) if len(frame) else frame
+        scene_points = source  # observability and the blind test see the whole revolution
+        if c.ground_thinning and c.ground_keep_every > 1 and len(source):
+            source = thin_ground(frame, source, c.ground_cell_m, c.ground_band_m,
+                                 c.ground_keep_every)
         sigma = float(self._threshold.get_threshold())
 
         def result(status: str, pose_end: np.ndarray, degenerate: bool, weakest: float,
                    corr_m: float, corr_deg: float) -> OdometryResult:
             delta = self._last_delta
             frac = min(span / dt_s, 1.0) if dt_s > 0 else 0.0
+            if self._results == 0:
+                self._first_span_s = span
+            elif self._results == 1 and dt_s > 0:
+                self._odom_from_map = fractional_motion(delta, min(self._first_span_s / dt_s,
+                                                                   1.0))
+            self._results += 1
+            pose_end = self._odom_from_map @ pose_end
             pose = pose_end @ np.linalg.inv(fractional_motion(delta, frac))
             rotvec = Rotation.from_matrix(delta[:3, :3]).as_rotvec()
             std_p, std_r = c.position_std_m, math.radians(c.rotation_std_deg)
@@ -245,7 +291,7 @@ class LidarOdometry:
                 resets=self.counters.resets,
             )
 
-        if len(source) < c.min_points_used:
+        if len(scene_points) < c.min_points_used:
             # Blind revolution (sensor blocked, all points filtered): nothing to register.
             # Hold the pose and the map; the velocity is kept for the next prediction.
             self.counters.insufficient += 1
@@ -278,7 +324,7 @@ class LidarOdometry:
 
         weakest = 1.0 / 3.0
         if c.degeneracy_check:
-            et, er = constraint_eigenvalues(source)
+            et, er = constraint_eigenvalues(scene_points)
             weakest = min(et, er)
         degenerate = weakest < c.degenerate_eigen_ratio
         if degenerate:

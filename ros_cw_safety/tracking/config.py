@@ -26,7 +26,7 @@ class TrackerConfig:
         'Hard limit on the distance between a prediction and a detection, m.', min=0.1))
     nearest_gate_m: float = field(default=1.5, metadata=meta(
         'Gate of the nearest-cluster baseline, m.', min=0.1))
-    measurement_std_m: float = field(default=0.12, metadata=meta(
+    measurement_std_m: float = field(default=0.2, metadata=meta(
         'Standard deviation of a cluster centroid, m (occlusion shifts centroids).', min=0.001))
     process_accel_std_mps2: float = field(default=1.0, metadata=meta(
         'White-noise acceleration of the constant-velocity model, m/s^2.', min=0.001))
@@ -41,6 +41,16 @@ class TrackerConfig:
         'How long a confirmed track coasts (predicted, flagged occluded) without a detection '
         'before it is deleted, s (a worker behind a truck; Autoware\'s 1 s is too short).',
         min=0.0, max=60.0))
+    reid_window_s: float = field(default=30.0, metadata=meta(
+        'A confirmed track deleted after its occlusion hold keeps its id this long: a new '
+        'track of the same class confirmed where that worker could have walked to takes the id '
+        'back (a worker behind a truck for 20 s keeps one identity); 0 disables, s.',
+        min=0.0, max=600.0))
+    reid_speed_mps: float = field(default=0.5, metadata=meta(
+        'Mean speed bounding how far a lost worker can have gone (conservative: a ghost track '
+        'near the machine must not take a worker\'s id), m/s.', min=0.1))
+    reid_slack_m: float = field(default=1.0, metadata=meta(
+        'Distance added to the walking bound of the re-identification, m.', min=0.0))
     max_coast_std_m: float = field(default=5.0, metadata=meta(
         'A coasting track whose position std exceeds this is deleted early, m.', min=0.1))
     coast_velocity_decay_per_s: float = field(default=0.3, metadata=meta(
@@ -75,6 +85,15 @@ class TrackerConfig:
     max_backwards_s: float = field(default=1.0, metadata=meta(
         'A stamp older than the last update by more than this is a replay restart (reset); '
         'less is a late message (dropped), s.', min=0.0))
+    compensate_scan_time: bool = field(default=True, metadata=meta(
+        'Move each candidate with the sensor pose at the instant the rotor pointed at it (its '
+        'azimuth from the revolution cut), not the revolution stamp\'s: at a 30 deg/s swing a '
+        'candidate 10 m away is otherwise up to 0.5 m off. Needs the odometry twist.'))
+    revolution_s: float = field(default=0.1, metadata=meta(
+        'Duration of one revolution (VLP-16 at 600 rpm: 0.1), s.', min=0.01, max=1.0))
+    cut_azimuth_deg: float = field(default=0.0, metadata=meta(
+        'Azimuth at which the driver cuts revolutions (its cut_angle_deg), deg.',
+        min=0.0, max=360.0))
     report_tentative: bool = field(default=False, metadata=meta(
         'Also report tentative (unconfirmed) tracks.'))
     trail_length: int = field(default=20, metadata=meta(

@@ -18,6 +18,7 @@ State is batched: ``x`` (N, 4) = [px, py, vx, vy] in odom (m, m/s), ``P`` (N, 4,
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
 from dataclasses import dataclass, field
@@ -29,7 +30,6 @@ from ros_cw_safety.contract import (
     CLASS_BUCKET,
     CLASS_NAMES,
     CLASS_STATIC,
-    CLASS_UNKNOWN,
     CLASS_VEHICLE,
     CLASS_WORKER,
     TRACK_KEYS,
@@ -45,6 +45,7 @@ _N_CLASSES = max(CLASS_NAMES) + 1
 _INFEASIBLE = 1e9
 # Slack on the class speed limit for centroid noise of both detections, m.
 _SPEED_SLACK_M = 0.5
+_CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], dtype=bool)
 
 
 class LateCandidatesError(CwSafetyError):
@@ -96,30 +97,6 @@ class Track:
 
 
 @dataclass
-class _Meta:
-    """Per-track bookkeeping besides the Kalman state."""
-
-    id: int
-    born_ns: int
-    last_seen_ns: int
-    last_xy: np.ndarray  # last associated detection, odom, m
-    window: deque  # 1/0 per revolution since birth, last confirm_window
-    votes: np.ndarray  # (classes,) detection count per class
-    z: float
-    height: float
-    size: np.ndarray  # (3,) box size, m
-    standing_ref: float
-    trail: deque
-    confirmed: bool = False
-    occluded: bool = False
-    speed: float = 0.0
-    moving: bool = False
-    sitting: bool = False
-    klass: int = CLASS_UNKNOWN
-    hits: int = 1
-
-
-@dataclass
 class TrackerCounters:
     """Bad-input and lifecycle counts, reported on /diagnostics."""
 
@@ -130,30 +107,86 @@ class TrackerCounters:
     spikes_rejected: int = 0
     tracks_born: int = 0
     tracks_deleted: int = 0
+    reidentified: int = 0
     extra: dict[str, int] = field(default_factory=dict)
+
+
+def scan_fraction(x: np.ndarray, y: np.ndarray, cut_azimuth_deg: float = 0.0) -> np.ndarray:
+    """
+    Fraction of the revolution (0..1) at which the rotor points at sensor-frame (x, y).
+
+    The VLP-16 azimuth grows clockwise seen from above (decoder: ``y = -r sin(azimuth)``),
+    so azimuth = atan2(-y, x); a revolution starts at the driver's cut azimuth.
+    """
+    az = np.arctan2(-np.asarray(y, float), np.asarray(x, float)) - math.radians(cut_azimuth_deg)
+    return np.mod(az, 2 * math.pi) / (2 * math.pi)
+
+
+def scan_time_poses(pose: np.ndarray, twist: np.ndarray, dt_s: np.ndarray) -> np.ndarray:
+    """
+    (K, 4, 4) poses ``dt_s`` after ``pose`` under the constant sensor-frame ``twist``.
+
+    ``twist``: (6,) [vx, vy, vz, wx, wy, wz] in the sensor frame (nav_msgs/Odometry's child
+    frame), the same screw KISS-ICP's constant-velocity model uses.
+    """
+    dt_s = np.asarray(dt_s, float).reshape(-1)
+    tw = np.asarray(twist, float).reshape(6)
+    w = tw[3:] * dt_s[:, None]
+    th = np.linalg.norm(w, axis=1)
+    # Rodrigues, vectorised (no scipy object per candidate).
+    safe = np.where(th > 1e-12, th, 1.0)
+    k = w / safe[:, None]
+    kx = np.zeros((len(dt_s), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx[:, 1, 0], kx[:, 2, 0], kx[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    s, c = np.sin(th)[:, None, None], (1.0 - np.cos(th))[:, None, None]
+    rot = np.eye(3)[None] + s * kx + c * (kx @ kx)
+    motion = np.zeros((len(dt_s), 4, 4))
+    motion[:, :3, :3] = rot
+    motion[:, :3, 3] = tw[None, :3] * dt_s[:, None]
+    motion[:, 3, 3] = 1.0
+    return np.asarray(pose, float)[None] @ motion
+
+
+def fractional_twist(delta: np.ndarray, dt_s: float) -> np.ndarray:
+    """(6,) sensor-frame twist [v, w] of the relative motion ``delta`` (4x4) over ``dt_s``."""
+    d = np.asarray(delta, float)
+    cos = np.clip((np.trace(d[:3, :3]) - 1.0) / 2.0, -1.0, 1.0)
+    th = math.acos(cos)
+    axis = np.array([d[2, 1] - d[1, 2], d[0, 2] - d[2, 0], d[1, 0] - d[0, 1]])
+    w = axis * (0.5 if th < 1e-9 else th / (2.0 * math.sin(th)))
+    return np.r_[d[:3, 3], w] / dt_s
 
 
 def candidates_to_odom(candidates: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """
-    Candidates (CANDIDATE_DTYPE, sensor frame) moved into odom by ``pose`` (4x4, odom<-sensor).
+    Candidates (CANDIDATE_DTYPE, sensor frame) moved into odom by ``pose`` (odom<-sensor).
 
-    Centroid and ground height are transformed; the axis-aligned box becomes the axis-aligned
-    box of its transformed corners. Returns a new array.
+    ``pose``: one 4x4, or (K, 4, 4), one per candidate (each at its scan time). Centroid and
+    ground height are transformed; the axis-aligned box becomes the axis-aligned box of its
+    transformed corners. Returns a new array.
     """
     out = np.array(candidates, dtype=CANDIDATE_DTYPE, copy=True)
     if out.size == 0:
         return out
-    rot, t = np.asarray(pose[:3, :3], float), np.asarray(pose[:3, 3], float)
-    c = np.stack([out['x'], out['y'], out['z']], axis=1).astype(float)
-    c = c @ rot.T + t
-    out['x'], out['y'], out['z'] = c[:, 0], c[:, 1], c[:, 2]
-    g = np.stack([candidates['x'], candidates['y'], candidates['ground_z']], axis=1)
-    out['ground_z'] = (g.astype(float) @ rot.T + t)[:, 2]
+    pose = np.asarray(pose, float)
     lo = np.stack([candidates['min_x'], candidates['min_y'], candidates['min_z']], 1).astype(float)
     hi = np.stack([candidates['max_x'], candidates['max_y'], candidates['max_z']], 1).astype(float)
+    c = np.stack([out['x'], out['y'], out['z']], axis=1).astype(float)
+    g = np.stack([candidates['x'], candidates['y'], candidates['ground_z']], axis=1).astype(float)
     # Box corners -> (n, 8, 3); transformed AABB.
-    sel = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], dtype=bool)
-    corners = np.where(sel[None], hi[:, None, :], lo[:, None, :]) @ rot.T + t
+    corners = np.where(_CORNERS[None], hi[:, None, :], lo[:, None, :])
+    if pose.ndim == 2:
+        rot, t = pose[:3, :3], pose[:3, 3]
+        c = c @ rot.T + t
+        out['ground_z'] = g @ rot[2] + t[2]
+        corners = corners @ rot.T + t
+    else:  # one pose per candidate (scan-time compensation)
+        rot, t = pose[:, :3, :3], pose[:, :3, 3]
+        c = np.einsum('kij,kj->ki', rot, c) + t
+        out['ground_z'] = np.einsum('kj,kj->k', rot[:, 2], g) + t[:, 2]
+        corners = np.einsum('kij,kcj->kci', rot, corners) + t[:, None, :]
+    out['x'], out['y'], out['z'] = c[:, 0], c[:, 1], c[:, 2]
     bmin, bmax = corners.min(axis=1), corners.max(axis=1)
     for k, axis in enumerate('xyz'):
         out[f'min_{axis}'] = bmin[:, k]
@@ -164,6 +197,11 @@ def candidates_to_odom(candidates: np.ndarray, pose: np.ndarray) -> np.ndarray:
 class Tracker:
     """Tracks extraction candidates in odom; ``update`` once per revolution."""
 
+    # Per-track state is held as arrays (one row per track) so that a revolution costs a
+    # fixed number of numpy calls, not Python work per track: the tracker must stay well
+    # under 1 ms per revolution with 20 tracks.
+    _FLOAT = ('z', 'height', 'speed', 'standing')
+
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config or TrackerConfig()
         c = self.config
@@ -173,6 +211,7 @@ class Tracker:
         self._max_speed[CLASS_VEHICLE] = c.max_speed_vehicle_mps
         self._max_speed[CLASS_STATIC] = c.max_speed_static_mps
         self._r = c.measurement_std_m ** 2
+        self._win_mask = (1 << c.confirm_window) - 1
         self._next_id = 1
         self.counters = TrackerCounters()
         self._clear()
@@ -180,8 +219,24 @@ class Tracker:
     def _clear(self) -> None:
         self._x = np.zeros((0, 4))
         self._p = np.zeros((0, 4, 4))
-        self._meta: list[_Meta] = []
+        self._s = self._empty_state(0)
+        self._trails: list[deque] = []
+        self._lost: list[dict] = []  # deleted confirmed worker tracks, for re-identification
         self._last_ns: int | None = None
+
+    def _empty_state(self, n: int) -> dict[str, np.ndarray]:
+        return {
+            'id': np.zeros(n, np.int64), 'born_ns': np.zeros(n, np.int64),
+            'last_seen_ns': np.zeros(n, np.int64), 'last_xy': np.zeros((n, 2)),
+            'window': np.zeros(n, np.int64),  # bit k: detected k revolutions ago
+            'revs': np.zeros(n, np.int64),  # revolutions since birth
+            'hits': np.zeros(n, np.int64), 'votes': np.zeros((n, _N_CLASSES)),
+            'klass': np.zeros(n, np.int64), 'size': np.zeros((n, 3)),
+            'z': np.zeros(n), 'height': np.zeros(n), 'speed': np.zeros(n),
+            'standing': np.zeros(n), 'confirmed': np.zeros(n, bool),
+            'occluded': np.zeros(n, bool), 'moving': np.zeros(n, bool),
+            'sitting': np.zeros(n, bool),
+        }
 
     def reset(self) -> None:
         """Forget every track (ids keep counting up, so an id is never reused)."""
@@ -195,20 +250,24 @@ class Tracker:
     @property
     def n_tracks(self) -> int:
         """Live tracks, tentative included."""
-        return len(self._meta)
+        return len(self._x)
 
     # --- the revolution step --------------------------------------------------------------
     def update(
-        self, candidates: np.ndarray, stamp_ns: int, pose: np.ndarray | None = None
+        self, candidates: np.ndarray, stamp_ns: int, pose: np.ndarray | None = None,
+        twist: np.ndarray | None = None,
     ) -> list[Track]:
         """
         Advance to ``stamp_ns`` with one revolution's candidates; return the reported tracks.
 
         ``candidates``: CANDIDATE_DTYPE array, in odom, or in the sensor frame when ``pose``
-        (4x4 float, odom <- velodyne at the revolution stamp) is given. Rows with a non-finite
-        position are dropped and counted. Raises LateCandidatesError for a stamp at or less
-        than ``max_backwards_s`` before the last update; an older stamp is a replay restart
-        and resets the tracker.
+        (4x4 float, odom <- velodyne at the revolution stamp) is given. ``twist`` (6,) [vx, vy,
+        vz, wx, wy, wz], sensor frame, m/s and rad/s (the odometry's): with
+        ``compensate_scan_time`` each candidate is moved with the pose at its scan time, and
+        matched detections are moved back to the stamp along their track's velocity. Rows with
+        a non-finite position are dropped and counted. Raises LateCandidatesError for a stamp
+        at or less than ``max_backwards_s`` before the last update; an older stamp is a replay
+        restart and resets the tracker.
         """
         c = self.config
         stamp_ns = int(stamp_ns)
@@ -223,12 +282,18 @@ class Tracker:
         dets = np.asarray(candidates)
         if dets.dtype != CANDIDATE_DTYPE:
             dets = dets.astype(CANDIDATE_DTYPE)
+        scan_dt = np.zeros(len(dets))
         if pose is not None:
-            dets = candidates_to_odom(dets, np.asarray(pose, float))
+            pose = np.asarray(pose, float)
+            if c.compensate_scan_time and len(dets):
+                scan_dt = scan_fraction(dets['x'], dets['y'], c.cut_azimuth_deg) * c.revolution_s
+                if twist is not None and np.isfinite(twist).all():
+                    pose = scan_time_poses(pose, twist, scan_dt)
+            dets = candidates_to_odom(dets, pose)
         finite = np.isfinite(dets['x']) & np.isfinite(dets['y']) & np.isfinite(dets['z'])
         if not finite.all():
             self.counters.nan_dropped += int((~finite).sum())
-            dets = dets[finite]
+            dets, scan_dt = dets[finite], scan_dt[finite]
         self.counters.updates += 1
 
         dt = 0.0 if self._last_ns is None else (stamp_ns - self._last_ns) * 1e-9
@@ -237,123 +302,162 @@ class Tracker:
         self._expire(stamp_ns)
 
         z = np.stack([dets['x'], dets['y']], axis=1).astype(float)
-        det_class = dets['object_class'].astype(int).clip(0, _N_CLASSES - 1)
-        pairs = self._associate(z, stamp_ns)
-        matched_tracks = np.zeros(len(self._meta), dtype=bool)
-        matched_dets = np.zeros(len(dets), dtype=bool)
-        if pairs:
-            ti = np.array([p[0] for p in pairs])
-            di = np.array([p[1] for p in pairs])
-            matched_tracks[ti] = True
-            matched_dets[di] = True
-            self._kalman_update(ti, z[di])
-            for i, j in zip(ti.tolist(), di.tolist(), strict=True):
-                self._observe(self._meta[i], dets[j], z[j], det_class[j], stamp_ns, dt)
-        self._miss(~matched_tracks)
-        for j in np.flatnonzero(~matched_dets).tolist():
-            self._birth(dets[j], z[j], det_class[j], stamp_ns)
+        det_class = dets['object_class'].astype(np.int64).clip(0, _N_CLASSES - 1)
+        ti, di = self._associate(z, stamp_ns)
+        n = len(self._x)
+        matched = np.zeros(n, dtype=bool)
+        matched[ti] = True
+        st = self._s
+        st['window'] = ((st['window'] << 1) | matched) & self._win_mask
+        st['revs'] += 1
+        if len(ti):
+            # A detection describes its scan time: back to the stamp along the track.
+            self._kalman_update(ti, z[di] - self._x[ti, 2:] * scan_dt[di, None])
+            self._observe(ti, dets[di], z[di], det_class[di], stamp_ns, dt)
+        self._miss(~matched)
+        unmatched = np.ones(len(dets), dtype=bool)
+        unmatched[di] = False
+        if unmatched.any():
+            self._birth(dets[unmatched], z[unmatched], det_class[unmatched], stamp_ns)
         self._status(dt)
         return self.tracks()
 
     def tracks(self) -> list[Track]:
         """The reported tracks at the last update (confirmed, plus tentative if configured)."""
-        if self._last_ns is None:
+        if self._last_ns is None or not len(self._x):
             return []
+        st = self._s
+        rows = np.flatnonzero(st['confirmed'] | self.config.report_tentative)
+        if not len(rows):
+            return []
+        rows = rows.tolist()
+        sitting, moving = st['sitting'][rows].tolist(), st['moving'][rows].tolist()
+        x = self._x[rows].tolist()
+        std = np.sqrt(np.maximum(0.5 * (self._p[rows, 0, 0] + self._p[rows, 1, 1]),
+                                 0.0)).tolist()
+        cols = [st[k][rows].tolist() for k in ('id', 'klass', 'z', 'height', 'occluded',
+                                               'confirmed', 'born_ns', 'last_seen_ns')]
+        size = st['size'][rows].tolist()
+        trails = self._trails
+        last = self._last_ns
         out = []
-        for i, m in enumerate(self._meta):
-            if not (m.confirmed or self.config.report_tentative):
-                continue
-            x, p = self._x[i], self._p[i]
-            if m.sitting:
-                status = TRACK_STATUS_SITTING
-            elif m.moving:
-                status = TRACK_STATUS_MOVING
-            else:
-                status = TRACK_STATUS_STOPPING
-            out.append(Track(
-                id=m.id, object_class=CLASS_NAMES[m.klass],
-                x=float(x[0]), y=float(x[1]), z=m.z, vx=float(x[2]), vy=float(x[3]),
-                size_x=float(m.size[0]), size_y=float(m.size[1]), size_z=float(m.size[2]),
-                height_m=m.height, status=status, occluded=m.occluded, confirmed=m.confirmed,
-                age_s=(self._last_ns - m.born_ns) * 1e-9, last_seen_ns=m.last_seen_ns,
-                pos_std_m=math.sqrt(max(0.5 * (p[0, 0] + p[1, 1]), 0.0)),
-                stamp_ns=self._last_ns, trail=tuple(m.trail),
-            ))
+        for k, (tid, kl, zz, h, occ, conf, born, seen) in enumerate(zip(*cols, strict=True)):
+            xk, sk = x[k], size[k]
+            status = (TRACK_STATUS_SITTING if sitting[k] else
+                      TRACK_STATUS_MOVING if moving[k] else TRACK_STATUS_STOPPING)
+            out.append(Track(tid, CLASS_NAMES[kl], xk[0], xk[1], zz, xk[2], xk[3], sk[0], sk[1],
+                             sk[2], h, status, occ, conf, (last - born) * 1e-9, seen, std[k],
+                             last, tuple(trails[rows[k]])))
         return out
 
     # --- steps ----------------------------------------------------------------------------
     def _predict(self, dt: float) -> None:
-        if not self._meta or dt <= 0.0:
+        if not len(self._x) or dt <= 0.0:
             return
-        f = np.eye(4)
-        f[0, 2] = f[1, 3] = dt
-        q = self.config.process_accel_std_mps2 ** 2
-        q2 = np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]]) * q
-        qm = np.zeros((4, 4))
-        qm[np.ix_([0, 2], [0, 2])] = q2
-        qm[np.ix_([1, 3], [1, 3])] = q2
+        f, qm = self._transition(dt)
         self._x = self._x @ f.T
         self._p = f @ self._p @ f.T + qm
-        occluded = np.array([m.occluded for m in self._meta])
+        occluded = self._s['occluded']
         if occluded.any() and self.config.coast_velocity_decay_per_s > 0.0:
             keep = (1.0 - self.config.coast_velocity_decay_per_s) ** dt
             self._x[occluded, 2:] *= keep
 
+    @functools.lru_cache(maxsize=8)  # noqa: B019 - a few distinct dt per tracker
+    def _transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        f = np.eye(4)
+        f[0, 2] = f[1, 3] = dt
+        q = self.config.process_accel_std_mps2 ** 2
+        qm = np.zeros((4, 4))
+        qm[0, 0] = qm[1, 1] = dt ** 4 / 4 * q
+        qm[0, 2] = qm[2, 0] = qm[1, 3] = qm[3, 1] = dt ** 3 / 2 * q
+        qm[2, 2] = qm[3, 3] = dt ** 2 * q
+        return f, qm
+
     def _expire(self, stamp_ns: int) -> None:
-        if not self._meta:
-            return
         c = self.config
+        if self._lost:
+            window_ns = round(c.reid_window_s * 1e9)
+            self._lost = [m for m in self._lost if stamp_ns - m['last_seen_ns'] <= window_ns]
+        if not len(self._x):
+            return
+        st = self._s
         var = 0.5 * (self._p[:, 0, 0] + self._p[:, 1, 1])
         hold_ns = round(c.occlusion_hold_s * 1e9)
-        keep = np.ones(len(self._meta), dtype=bool)
-        for i, m in enumerate(self._meta):
-            unseen_ns = stamp_ns - m.last_seen_ns
-            if m.confirmed and (unseen_ns > hold_ns or var[i] > c.max_coast_std_m ** 2):
-                keep[i] = False
-        self._remove(keep)
+        gone = st['confirmed'] & ((stamp_ns - st['last_seen_ns'] > hold_ns)
+                                  | (var > c.max_coast_std_m ** 2))
+        if not gone.any():
+            return
+        if c.reid_window_s > 0.0:
+            for i in np.flatnonzero(gone & (st['klass'] == CLASS_WORKER)).tolist():
+                self._lost.append({'id': int(st['id'][i]), 'born_ns': int(st['born_ns'][i]),
+                                   'last_seen_ns': int(st['last_seen_ns'][i]),
+                                   'last_xy': st['last_xy'][i].copy(),
+                                   'standing': float(st['standing'][i])})
+        self._remove(~gone)
 
     def _remove(self, keep: np.ndarray) -> None:
         if keep.all():
             return
         self.counters.tracks_deleted += int((~keep).sum())
         self._x, self._p = self._x[keep], self._p[keep]
-        self._meta = [m for m, k in zip(self._meta, keep, strict=True) if k]
+        self._s = {k: v[keep] for k, v in self._s.items()}
+        self._trails = [t for t, k in zip(self._trails, keep.tolist(), strict=True) if k]
 
-    def _associate(self, z: np.ndarray, stamp_ns: int) -> list[tuple[int, int]]:
-        n, m = len(self._meta), len(z)
-        if n == 0 or m == 0:
-            return []
+    def _reidentify(self, i: int, stamp_ns: int) -> None:
+        # The nearest lost worker track that the worker could have walked from (workers only:
+        # statics and the bucket are re-found where they were anyway).
         c = self.config
-        pred = self._x[:, :2]
-        d = z[None, :, :] - pred[:, None, :]  # (n, m, 2)
-        dist = np.hypot(d[..., 0], d[..., 1])
+        st = self._s
+        best, best_d = None, math.inf
+        for k, lost in enumerate(self._lost):
+            gap_s = (stamp_ns - lost['last_seen_ns']) * 1e-9
+            d = float(np.hypot(*(st['last_xy'][i] - lost['last_xy'])))
+            if d <= c.reid_speed_mps * gap_s + c.reid_slack_m and d < best_d:
+                best, best_d = k, d
+        if best is None:
+            return
+        lost = self._lost.pop(best)
+        st['id'][i], st['born_ns'][i] = lost['id'], lost['born_ns']
+        st['standing'][i] = max(st['standing'][i], lost['standing'])
+        self.counters.reidentified += 1
+
+    def _associate(self, z: np.ndarray, stamp_ns: int) -> tuple[np.ndarray, np.ndarray]:
+        n, m = len(self._x), len(z)
+        none = np.zeros(0, np.int64)
+        if n == 0 or m == 0:
+            return none, none
+        c = self.config
+        st = self._s
+        d = z[None, :, :] - self._x[:, None, :2]  # (n, m, 2)
+        dx, dy = d[..., 0], d[..., 1]
+        dist2 = dx * dx + dy * dy
         # Spike rejection by the class speed limit: the detection must be reachable from the
         # track's last detection in the time since (plus centroid noise).
-        last_xy = np.array([t.last_xy for t in self._meta])
-        unseen = np.array([(stamp_ns - t.last_seen_ns) * 1e-9 for t in self._meta])
-        vmax = self._max_speed[[t.klass for t in self._meta]]
-        jump = np.hypot(*(z[None, :, :] - last_xy[:, None, :]).transpose(2, 0, 1))
-        reachable = jump <= (vmax * unseen + _SPEED_SLACK_M)[:, None]
+        unseen = (stamp_ns - st['last_seen_ns']) * 1e-9
+        reach = self._max_speed[st['klass']] * unseen + _SPEED_SLACK_M
+        j = z[None, :, :] - st['last_xy'][:, None, :]
+        reachable = (j[..., 0] ** 2 + j[..., 1] ** 2) <= (reach * reach)[:, None]
         if c.association == ASSOCIATION_HUNGARIAN:
-            s = self._p[:, :2, :2] + np.eye(2) * self._r
-            det = s[:, 0, 0] * s[:, 1, 1] - s[:, 0, 1] * s[:, 1, 0]
-            inv = np.stack([s[:, 1, 1], -s[:, 0, 1], -s[:, 1, 0], s[:, 0, 0]], 1) / det[:, None]
-            d2 = (d[..., 0] ** 2 * inv[:, None, 0] + d[..., 0] * d[..., 1] * (inv[:, None, 1]
-                  + inv[:, None, 2]) + d[..., 1] ** 2 * inv[:, None, 3])
-            in_gate = (d2 <= c.gate_chi2) & (dist <= c.max_gate_m)
-            feasible = in_gate & reachable
-            self._count_spikes(dist <= c.max_gate_m, feasible)
+            s00 = self._p[:, 0, 0] + self._r
+            s11 = self._p[:, 1, 1] + self._r
+            s01 = self._p[:, 0, 1]
+            det = s00 * s11 - s01 * s01
+            d2 = (dx * dx * s11[:, None] - 2.0 * dx * dy * s01[:, None]
+                  + dy * dy * s00[:, None]) / det[:, None]
+            near = dist2 <= c.max_gate_m ** 2
+            feasible = (d2 <= c.gate_chi2) & near & reachable
+            self._count_spikes(near, feasible)
             if not feasible.any():
-                return []
+                return none, none
             cost = np.where(feasible, d2 + np.log(det)[:, None], _INFEASIBLE)
             rows, cols = linear_sum_assignment(cost)
-            pairs = zip(rows.tolist(), cols.tolist(), strict=True)
-            return [(r, k) for r, k in pairs if feasible[r, k]]
+            ok = feasible[rows, cols]
+            return rows[ok], cols[ok]
         # The papers' nearest cluster: greedy by Euclidean distance inside a fixed gate.
-        in_gate = dist <= c.nearest_gate_m
+        in_gate = dist2 <= c.nearest_gate_m ** 2
         feasible = in_gate & reachable
         self._count_spikes(in_gate, feasible)
-        order = np.argsort(np.where(feasible, dist, np.inf), axis=None)
+        order = np.argsort(np.where(feasible, dist2, np.inf), axis=None)
         used_t, used_d, pairs = set(), set(), []
         for flat in order.tolist():
             r, k = divmod(flat, m)
@@ -364,109 +468,132 @@ class Tracker:
             used_t.add(r)
             used_d.add(k)
             pairs.append((r, k))
-        return pairs
+        if not pairs:
+            return none, none
+        arr = np.array(pairs, dtype=np.int64)
+        return arr[:, 0], arr[:, 1]
 
     def _count_spikes(self, near: np.ndarray, feasible: np.ndarray) -> None:
         # A spike: a detection close to a confirmed track that no track's gate accepts.
-        confirmed = np.array([t.confirmed for t in self._meta])
-        spikes = (near & confirmed[:, None]).any(axis=0) & ~feasible.any(axis=0)
+        spikes = (near & self._s['confirmed'][:, None]).any(axis=0) & ~feasible.any(axis=0)
         self.counters.spikes_rejected += int(spikes.sum())
 
     def _kalman_update(self, ti: np.ndarray, z: np.ndarray) -> None:
         x, p = self._x[ti], self._p[ti]
-        s = p[:, :2, :2] + np.eye(2) * self._r
-        k = p[:, :, :2] @ np.linalg.inv(s)  # (k, 4, 2)
+        # S = P[:2, :2] + R, inverted in closed form (2x2 per track).
+        s00, s11, s01 = p[:, 0, 0] + self._r, p[:, 1, 1] + self._r, p[:, 0, 1]
+        det = s00 * s11 - s01 * s01
+        s_inv = np.empty((len(ti), 2, 2))
+        s_inv[:, 0, 0], s_inv[:, 1, 1] = s11 / det, s00 / det
+        s_inv[:, 0, 1] = s_inv[:, 1, 0] = -s01 / det
+        k = p[:, :, :2] @ s_inv  # (k, 4, 2)
         y = z - x[:, :2]
         self._x[ti] = x + np.einsum('kij,kj->ki', k, y)
         ikh = np.broadcast_to(np.eye(4), p.shape).copy()
         ikh[:, :, :2] -= k
         # Joseph form keeps P symmetric positive definite.
-        p_new = ikh @ p @ ikh.transpose(0, 2, 1) + k @ (k.transpose(0, 2, 1) * self._r)
-        self._p[ti] = p_new
+        self._p[ti] = ikh @ p @ ikh.transpose(0, 2, 1) + (k @ k.transpose(0, 2, 1)) * self._r
 
     def _alpha(self, dt: float, tau: float) -> float:
         return 1.0 if tau <= 0.0 or dt <= 0.0 else 1.0 - math.exp(-dt / tau)
 
-    def _observe(self, m: _Meta, det: np.void, z: np.ndarray, klass: int, stamp_ns: int,
-                 dt: float) -> None:
-        m.last_seen_ns = stamp_ns
-        m.last_xy = z
-        m.window.append(1)
-        m.hits += 1
-        m.occluded = False
-        m.votes[klass] += 1.0
-        best = int(np.argmax(m.votes))
+    def _observe(self, ti: np.ndarray, dets: np.ndarray, z: np.ndarray, klass: np.ndarray,
+                 stamp_ns: int, dt: float) -> None:
+        c = self.config
+        st = self._s
+        st['last_seen_ns'][ti] = stamp_ns
+        st['last_xy'][ti] = z
+        st['hits'][ti] += 1
+        st['occluded'][ti] = False
+        st['votes'][ti, klass] += 1.0
+        votes = st['votes'][ti]
+        best = np.argmax(votes, axis=1)
+        cur = st['klass'][ti]
         # Ties keep the current class so the label does not flicker.
-        if m.votes[best] > m.votes[m.klass]:
-            m.klass = best
-        a = self._alpha(dt, self.config.height_smoothing_s)
-        size = np.array([det['max_x'] - det['min_x'], det['max_y'] - det['min_y'],
-                         det['max_z'] - det['min_z']], dtype=float)
-        m.size += a * (size - m.size)
-        m.z += a * (float(det['z']) - m.z)
-        m.height += a * (float(det['height_m']) - m.height)
-        if not m.confirmed and sum(m.window) >= self.config.confirm_hits:
-            m.confirmed = True
+        st['klass'][ti] = np.where(votes[np.arange(len(ti)), best]
+                                   > votes[np.arange(len(ti)), cur], best, cur)
+        a = self._alpha(dt, c.height_smoothing_s)
+        size = np.stack([dets['max_x'] - dets['min_x'], dets['max_y'] - dets['min_y'],
+                         dets['max_z'] - dets['min_z']], axis=1).astype(float)
+        st['size'][ti] += a * (size - st['size'][ti])
+        st['z'][ti] += a * (dets['z'].astype(float) - st['z'][ti])
+        st['height'][ti] += a * (dets['height_m'].astype(float) - st['height'][ti])
+        newly = ~st['confirmed'][ti] & (np.bitwise_count(st['window'][ti]) >= c.confirm_hits)
+        if newly.any():
+            rows = ti[newly]
+            st['confirmed'][rows] = True
+            if self._lost:
+                for i in rows[st['klass'][rows] == CLASS_WORKER].tolist():
+                    if self._lost:
+                        self._reidentify(i, stamp_ns)
 
     def _miss(self, unmatched: np.ndarray) -> None:
         if not unmatched.any():
             return
         c = self.config
-        keep = np.ones(len(self._meta), dtype=bool)
-        for i in np.flatnonzero(unmatched).tolist():
-            m = self._meta[i]
-            m.window.append(0)
-            if m.confirmed:
-                m.occluded = True
-            elif len(m.window) - sum(m.window) > c.confirm_window - c.confirm_hits:
-                keep[i] = False  # can no longer reach M of N
-        self._remove(keep)
+        st = self._s
+        st['occluded'] |= unmatched & st['confirmed']
+        # A tentative track that can no longer reach M of N detections is dropped.
+        seen = np.minimum(st['revs'], c.confirm_window)
+        misses = seen - np.bitwise_count(st['window'])
+        dead = unmatched & ~st['confirmed'] & (misses > c.confirm_window - c.confirm_hits)
+        if dead.any():
+            self._remove(~dead)
 
-    def _birth(self, det: np.void, z: np.ndarray, klass: int, stamp_ns: int) -> None:
+    def _birth(self, dets: np.ndarray, z: np.ndarray, klass: np.ndarray, stamp_ns: int) -> None:
         c = self.config
-        votes = np.zeros(_N_CLASSES)
-        votes[klass] = 1.0
-        size = np.array([det['max_x'] - det['min_x'], det['max_y'] - det['min_y'],
-                         det['max_z'] - det['min_z']], dtype=float)
-        m = _Meta(
-            id=self._next_id, born_ns=stamp_ns, last_seen_ns=stamp_ns, last_xy=z,
-            window=deque([1], maxlen=c.confirm_window), votes=votes, z=float(det['z']),
-            height=float(det['height_m']), size=size, standing_ref=c.standing_height_m,
-            trail=deque(maxlen=max(c.trail_length, 1)), klass=klass,
-            confirmed=c.confirm_hits <= 1,
-        )
-        self._next_id += 1
-        self.counters.tracks_born += 1
+        n = len(dets)
+        new = self._empty_state(n)
+        new['id'] = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
+        self._next_id += n
+        new['born_ns'][:] = stamp_ns
+        new['last_seen_ns'][:] = stamp_ns
+        new['last_xy'] = z.copy()
+        new['window'][:] = 1
+        new['revs'][:] = 1
+        new['hits'][:] = 1
+        new['votes'][np.arange(n), klass] = 1.0
+        new['klass'] = klass.copy()
+        new['size'] = np.stack([dets['max_x'] - dets['min_x'], dets['max_y'] - dets['min_y'],
+                                dets['max_z'] - dets['min_z']], axis=1).astype(float)
+        new['z'] = dets['z'].astype(float)
+        new['height'] = dets['height_m'].astype(float)
+        new['standing'][:] = c.standing_height_m
+        new['confirmed'][:] = c.confirm_hits <= 1
+        self.counters.tracks_born += n
         p0 = np.diag([self._r, self._r, c.initial_velocity_std_mps ** 2,
                       c.initial_velocity_std_mps ** 2])
-        self._x = np.vstack([self._x, [[z[0], z[1], 0.0, 0.0]]])
-        self._p = np.concatenate([self._p, p0[None]], axis=0)
-        self._meta.append(m)
+        x0 = np.zeros((n, 4))
+        x0[:, :2] = z
+        self._x = np.vstack([self._x, x0])
+        self._p = np.concatenate([self._p, np.broadcast_to(p0, (n, 4, 4))], axis=0)
+        self._s = {k: np.concatenate([v, new[k]]) for k, v in self._s.items()}
+        self._trails += [deque(maxlen=max(c.trail_length, 1)) for _ in range(n)]
 
     def _status(self, dt: float) -> None:
+        if not len(self._x):
+            return
         c = self.config
+        st = self._s
         a_speed = self._alpha(dt, c.speed_smoothing_s)
         speeds = np.hypot(self._x[:, 2], self._x[:, 3])
-        for i, m in enumerate(self._meta):
-            m.speed += a_speed * (float(speeds[i]) - m.speed) if m.hits > 1 else 0.0
-            if m.moving:
-                m.moving = m.speed >= c.stopping_speed_mps
-            else:
-                m.moving = m.speed > c.moving_speed_mps
-            if c.trail_length > 0:
-                m.trail.append((float(self._x[i, 0]), float(self._x[i, 1])))
-            if m.klass != CLASS_WORKER:
-                m.sitting = False
-                continue
-            if not m.occluded:
-                # The tallest smoothed height seen is the worker's standing height.
-                m.standing_ref = max(m.standing_ref, m.height)
-            if m.moving:
-                m.sitting = False
-            elif m.sitting:
-                m.sitting = m.height < c.standing_height_ratio * m.standing_ref
-            else:
-                m.sitting = m.height < c.sitting_height_ratio * m.standing_ref
+        st['speed'] = np.where(st['hits'] > 1, st['speed'] + a_speed * (speeds - st['speed']),
+                               0.0)
+        st['moving'] = np.where(st['moving'], st['speed'] >= c.stopping_speed_mps,
+                                st['speed'] > c.moving_speed_mps)
+        if c.trail_length > 0:
+            for trail, xy in zip(self._trails, self._x[:, :2].tolist(), strict=True):
+                trail.append((xy[0], xy[1]))
+        worker = st['klass'] == CLASS_WORKER
+        # The tallest smoothed height seen is the worker's standing height.
+        seen = worker & ~st['occluded']
+        st['standing'] = np.where(seen, np.maximum(st['standing'], st['height']),
+                                  st['standing'])
+        ref = st['standing']
+        sitting = np.where(st['sitting'], st['height'] < c.standing_height_ratio * ref,
+                           st['height'] < c.sitting_height_ratio * ref)
+        st['sitting'] = worker & ~st['moving'] & sitting
 
 
-__all__ = ['LateCandidatesError', 'Track', 'Tracker', 'TrackerCounters', 'candidates_to_odom']
+__all__ = ['LateCandidatesError', 'Track', 'Tracker', 'TrackerCounters', 'candidates_to_odom',
+           'scan_fraction', 'scan_time_poses']
