@@ -58,22 +58,29 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
     for pts in revs[:2]:  # warm-up (first-call allocations, plane prior)
         ex.process(pts, 0)
     stages = {k: [] for k in STAGES}
-    pw_ms = []
+    pw_ms, cpu_ms, pw_cpu_ms = [], [], []
     for rep in range(repeats):
         for i, pts in enumerate(revs):
+            c0 = time.thread_time()
             res = ex.process(pts, (rep * len(revs) + i) * 100_000_000)
+            cpu_ms.append((time.thread_time() - c0) * 1e3)
             for k in STAGES:
                 stages[k].append(res.timings_ms[k])
             cloud = np.stack([pts['x'], pts['y'], pts['z'], pts['intensity']],
                              axis=1).astype(np.float64)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             pw.estimateGround(cloud)
             pw_ms.append((time.perf_counter() - t0) * 1e3)
+            pw_cpu_ms.append((time.thread_time() - c0) * 1e3)
     n = int(np.median([p.shape[0] for p in revs]))
     row = {'name': name, 'points': n}
     for k, v in stages.items():
         row[k] = (float(np.median(v)), float(np.percentile(v, 90)))
     row['patchwork'] = (float(np.median(pw_ms)), float(np.percentile(pw_ms, 90)))
+    # CPU time of this thread: what one core spends, less inflated by a loaded machine
+    # than the wall-clock stages (min: the least disturbed run).
+    row['cpu'] = (float(np.median(cpu_ms)), float(np.min(cpu_ms)))
+    row['patchwork_cpu'] = (float(np.median(pw_cpu_ms)), float(np.min(pw_cpu_ms)))
     return row
 
 
@@ -83,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--repeats', type=int, default=10)
     ap.add_argument('--shared-data', type=Path, default=REPO.parent / 'shared' / 'data')
     args = ap.parse_args(argv)
+    print('load average at start (1, 5, 15 min): %.2f %.2f %.2f' % os.getloadavg())
     scene = _full_scene()
     single = [revolution(scene, seed=i, dropout=0.0)[0] for i in range(3)]
     dual = [revolution(scene, seed=i, dropout=0.0, dual=True)[0] for i in range(3)]
@@ -97,12 +105,15 @@ def main(argv: list[str] | None = None) -> int:
               args.repeats),
     ]
     cols = ['range_image', 'ground', 'clustering', 'classify', 'background', 'total',
-            'patchwork']
+            'patchwork', 'cpu', 'patchwork_cpu']
     print(f'{"revolutions":34s} {"points":>7s} ' + ' '.join(f'{c:>16s}' for c in cols))
     for r in rows:
         cells = ' '.join(f'{r[c][0]:7.2f} / {r[c][1]:6.2f}' for c in cols)
         print(f'{r["name"]:34s} {r["points"]:7d} {cells}')
-    print('ms per revolution: median / p90; patchwork = pypatchworkpp estimateGround')
+    print('ms per revolution: median / p90 (wall clock); patchwork = pypatchworkpp '
+          'estimateGround; cpu, patchwork_cpu: thread CPU time of the whole extraction and '
+          'of Patchwork++, median / min')
+    print('load average (1, 5, 15 min): %.2f %.2f %.2f' % os.getloadavg())
     return 0
 
 

@@ -33,6 +33,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 _MAX_VERTICAL_FRACTION = 0.7
+_NEIGHBOUR_BAND_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -260,11 +261,13 @@ class GroundEstimator:
         idx = ri.index
         have = idx >= 0
         j = np.where(have, idx, 0)
-        hi, xi, yi = h[j], x[j], y[j]
+        # Pixels of one column share their azimuth (to a column width): the horizontal
+        # distance between them is the difference of their horizontal ranges.
+        hi, ri_ = h[j], ri.range_xy_m[j] * np.float32(self._tan_vertical)
         dz = hi[1:] - hi[:-1]  # segment from row k to row k + 1
-        dxy = np.hypot(xi[1:] - xi[:-1], yi[1:] - yi[:-1])
+        adz = np.abs(dz)
         seg = have[1:] & have[:-1]
-        steep = seg & (np.abs(dz) > self._tan_vertical * dxy) & (np.abs(dz) > 0.05)
+        steep = seg & (adz > np.abs(ri_[1:] - ri_[:-1])) & (adz > 0.05)
         flat = seg & ~steep
         rows, w = idx.shape
         steep_dn = np.zeros((rows, w), dtype=bool)
@@ -280,8 +283,7 @@ class GroundEstimator:
         # person's back, the top of a box): a vertical extent in one column is not ground.
         for g in (2, 3):
             dz = hi[g:] - hi[:-g]
-            dxy = np.hypot(xi[g:] - xi[:-g], yi[g:] - yi[:-g])
-            pix[g:] |= have[g:] & have[:-g] & (dz > self._tan_vertical * dxy) & (dz > 0.15)
+            pix[g:] |= have[g:] & have[:-g] & (dz > np.abs(ri_[g:] - ri_[:-g])) & (dz > 0.15)
         return pix[ri.row, ri.col]
 
     # --- 3./4. local ground ----------------------------------------------------------------------
@@ -345,7 +347,9 @@ class GroundEstimator:
         g_own = _eval(c, xv, yv, mx, my, mz, a, b)
         dh = hv - g_own
         is_g = ground_cell[c] & (dh <= cfg.ground_threshold_m) & (dh >= -cfg.below_ground_m)
-        rest = np.flatnonzero(~is_g)
+        # Only points near their own cell's plane can lie on a neighbour's (a wall a metre up
+        # cannot): the neighbour planes are evaluated for those.
+        rest = np.flatnonzero(~is_g & (dh <= _NEIGHBOUR_BAND_M))
         if rest.size:
             cr = c[rest]
             ring, sec = cr // grid.sectors, cr % grid.sectors
