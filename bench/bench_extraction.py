@@ -27,7 +27,6 @@ sys.path.insert(0, str(REPO / 'test' / 'extraction'))
 
 from extraction_real import bag_revolutions, pcap_revolutions  # noqa: E402
 from extraction_scenes import Box, Scene, revolution, worker  # noqa: E402
-
 from ros_cw_safety.extraction import STAGES, ExtractionConfig, Extractor  # noqa: E402
 from ros_cw_safety.extraction.config import GroundConfig  # noqa: E402
 
@@ -90,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--repeats', type=int, default=10)
     ap.add_argument('--shared-data', type=Path, default=REPO.parent / 'shared' / 'data')
     args = ap.parse_args(argv)
-    print('load average at start (1, 5, 15 min): %.2f %.2f %.2f' % os.getloadavg())
+    la = os.getloadavg()
+    print(f'load average at start (1, 5, 15 min): {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}')
     scene = _full_scene()
     single = [revolution(scene, seed=i, dropout=0.0)[0] for i in range(3)]
     dual = [revolution(scene, seed=i, dropout=0.0, dual=True)[0] for i in range(3)]
@@ -113,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     print('ms per revolution: median / p90 (wall clock); patchwork = pypatchworkpp '
           'estimateGround; cpu, patchwork_cpu: thread CPU time of the whole extraction and '
           'of Patchwork++, median / min')
-    print('load average (1, 5, 15 min): %.2f %.2f %.2f' % os.getloadavg())
+    la = os.getloadavg()
+    print(f'load average (1, 5, 15 min): {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}')
     return 0
 
 
