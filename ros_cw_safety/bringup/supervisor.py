@@ -41,8 +41,11 @@ def node_command(spec: NodeSpec, params_file: Path | None, use_sim_time: bool) -
     """The argv that starts one node (python -m for node modules and the cw-safety CLI)."""
     if not spec.is_ros_node:
         cmd = list(spec.command)
+        # The graph runs in the bring-up's own environment (.venv), whatever PATH says.
         if cmd[0] == 'cw-safety':
             cmd = [sys.executable, '-m', 'ros_cw_safety.cli', *cmd[1:]]
+        elif cmd[0] in ('python', 'python3'):
+            cmd[0] = sys.executable
         return cmd
     cmd = [sys.executable, '-m', spec.executable, '--ros-args',
            '-r', f'__node:={spec.name}']

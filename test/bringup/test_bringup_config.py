@@ -74,3 +74,16 @@ def test_ros_environment_is_private_and_uses_the_big_shm_profile() -> None:
     assert '<segment_size>8388608</segment_size>' in profile
     with pytest.raises(ConfigError, match='domain_id'):
         ros_environment(999)
+
+
+def test_commands_run_in_the_bringups_own_python(tmp_path) -> None:
+    import sys
+
+    cfg = parse_bringup({'nodes': {
+        'sim': {'command': ['cw-safety', 'sim', '--scenario', 'fixed_site']},
+        'fake': {'command': ['python', '-m', 'ros_cw_safety.ble.fake_bluez']},
+        'other': {'command': ['dbus-daemon', '--session']}}})
+    cmds = {spec.name: node_command(spec, None, False) for spec in cfg.nodes}
+    assert cmds['sim'][:3] == [sys.executable, '-m', 'ros_cw_safety.cli']
+    assert cmds['fake'][0] == sys.executable
+    assert cmds['other'] == ['dbus-daemon', '--session']
