@@ -173,6 +173,16 @@ class Vlp16Driver(Node):
 
     # --- worker thread (no executor, no rclpy but the guard condition) ----------------------
     def _work(self) -> None:
+        while not self._stop.is_set():
+            try:
+                self._work_loop()
+            except Exception as err:  # noqa: BLE001 - the reader must outlive any surprise
+                self._errors += 1
+                self.get_logger().error(f'packet reader failed, restarting it: {err!r}',
+                                        throttle_duration_sec=5.0)
+                self._stop.wait(0.1)
+
+    def _work_loop(self) -> None:
         timeout = min(0.05, self.cfg.stale_timeout_s / 2)
         pcap = self.cfg.input == 'pcap'
         watch = CutWatch(self.cfg.cut_angle_deg)

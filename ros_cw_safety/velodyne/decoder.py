@@ -102,13 +102,9 @@ _CH = np.arange(vlp16.CHANNELS_PER_BLOCK)
 _CHANNEL_OFFSET_US = (_CH // vlp16.LASERS) * _SEQ_US + (_CH % vlp16.LASERS) * _LASER_US
 _CHANNEL_FRACTION = _CHANNEL_OFFSET_US / _BLOCK_US  # of the azimuth gap to the next block
 _LASER_OF_CHANNEL = _CH % vlp16.LASERS
-# cos / -sin of the azimuth at 0.001 deg (a table gather is ~10x cheaper than np.cos; the
-# rounding is <= 0.0005 deg, 0.9 mm at 100 m), covering the interpolation's overshoot past 360.
-_LUT_PER_CDEG = 10
-_LUT_ANGLES = np.arange(0, 36400 * _LUT_PER_CDEG) * (np.pi / 18000.0 / _LUT_PER_CDEG)
-# cos + i (-sin) in one complex64 table: one gather (one cache line) gives both.
-_COS_NEG_SIN_LUT = (np.cos(_LUT_ANGLES) - 1j * np.sin(_LUT_ANGLES)).astype(np.complex64)
-del _LUT_ANGLES
+# Azimuths are carried in steps of 0.001 deg (float32, exact for the 0.01 deg raw values).
+_STEPS_PER_CDEG = 10
+_STEP_TO_NEG_RAD = np.float32(-np.pi / 180000.0)
 
 
 @dataclass(frozen=True)
@@ -369,9 +365,9 @@ class Vlp16Decoder:
             info['azimuth_span_deg'] = span * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG)
         else:
             info['azimuth_span_deg'][idx] = span * np.float32(vlp16.AZIMUTH_RESOLUTION_DEG)
-        # Per-slot azimuth in table steps (0.001 deg), in [0, 363000): no modulo needed.
-        az *= np.float32(_LUT_PER_CDEG)
-        gap *= np.float32(_LUT_PER_CDEG)
+        # Per-slot azimuth in steps of 0.001 deg, in [0, 363000).
+        az *= np.float32(_STEPS_PER_CDEG)
+        gap *= np.float32(_STEPS_PER_CDEG)
         slot_az = (az[:, :, None] + gap[:, :, None] * lay.frac).reshape(n, _SLOTS)
         if self._fov is not None:
             a = slot_az % np.float32(360000.0)
@@ -381,12 +377,15 @@ class Vlp16Decoder:
         p_i, s_i = np.divmod(ids, np.int32(_SLOTS))
         m = ids.size
         words = np.empty((m, 6), np.float32)  # the POINT_DTYPE record as 6 words
-        # x + i y = d * xy_scale * (cos a - i sin a); d * (xy_scale + i z_scale) in one pass
+        # x = d xy_scale cos(a), y = d xy_scale sin(-a); d * (xy_scale + i z_scale) in one
+        # pass. (numpy's float32 cos/sin are SIMD: faster than a table gather, and exact.)
         a_lut = slot_az.reshape(-1)[ids]
-        li = np.add(a_lut, np.float32(0.5)).astype(np.int32)  # a_lut >= 0: rounds
+        neg = a_lut * _STEP_TO_NEG_RAD
         dxz = lay.scale[s_i]
         dxz *= dist.reshape(-1)[ids]
-        np.multiply(_COS_NEG_SIN_LUT[li], dxz.real, out=words[:, :2].view(np.complex64)[:, 0])
+        xy = dxz.real
+        np.multiply(xy, np.cos(neg), out=words[:, 0])
+        np.multiply(xy, np.sin(neg), out=words[:, 1])
         np.add(dxz.imag, lay.z_offset[s_i], out=words[:, 2])
         r = refl.reshape(-1)[ids]
         words[:, 3] = r

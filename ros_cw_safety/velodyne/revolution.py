@@ -402,16 +402,19 @@ class RevolutionAssembler:
         )
 
 
+_BACKLOG_PACKETS = 100  # (a tenth of a turn at 600 rpm is ~23 dual-return packets)
+
+
 class CutWatch:
     """
     Says, from the raw first-block azimuths alone, when received packets may close a revolution.
 
     A live driver reads packets every ~20 ms but needs to assemble only once per revolution:
-    it keeps the packets until a batch passes the cut angle (or ``max_wait`` packets are held,
-    for a stream whose azimuths say nothing), then pushes them to the
-    :class:`RevolutionAssembler` in one call — the same revolutions, published as early, with
-    one decode per revolution instead of five. Two numpy calls per batch, on two bytes a packet;
-    garbage azimuths only cause an early push (the assembler decides the cut).
+    it keeps the packets until a read passes the cut angle, then pushes them to the
+    :class:`RevolutionAssembler` in one call: the same revolutions, published as early, with
+    one decode per revolution instead of five. It looks at two bytes of the last packet of a
+    read; a garbage azimuth only causes an early push (the assembler decides the cut) or a
+    late one (the driver also pushes after a bounded wait).
     """
 
     def __init__(self, cut_angle_deg: float = 0.0) -> None:
@@ -420,16 +423,16 @@ class CutWatch:
 
     def passes_cut(self, payloads: np.ndarray) -> bool:
         """True when the azimuth wraps past the cut in ``payloads`` (N, 1206) uint8."""
-        if payloads.shape[0] == 0:
+        n = payloads.shape[0]
+        if n == 0:
             return False
-        az = payloads[:, 2:4].copy().view('<u2')[:, 0].astype(np.int32)  # block 0 azimuth
-        rel = (az - self._cut) % 36000
-        prev = self._prev
-        self._prev = int(rel[-1])
-        # a backwards step of more than half a turn is the wrap (a reordered packet is not)
-        if prev is not None and rel[0] < prev - 18000:
-            return True
-        return bool(rel.size > 1 and (np.diff(rel) < -18000).any())
+        # Only the last packet's block-0 azimuth: a read of a few packets spans a few degrees,
+        # so a wrap since the previous read shows as a step back of more than half a turn (a
+        # reordered packet steps back a little). A large read (a backlog) may span a turn.
+        rel = (int(payloads[-1, 2]) | int(payloads[-1, 3]) << 8) - self._cut
+        rel %= 36000
+        prev, self._prev = self._prev, rel
+        return n > _BACKLOG_PACKETS or (prev is not None and rel < prev - 18000)
 
     def reset(self) -> None:
         """Forget the last azimuth (after an outage)."""

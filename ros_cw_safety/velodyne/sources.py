@@ -93,6 +93,7 @@ class PacketSource(Protocol):
 
 _SO_TIMESTAMPNS = getattr(socket, 'SO_TIMESTAMPNS', 35)
 _TIMESPEC = struct.Struct('qq')
+_MSG_TRUNC = int(socket.MSG_TRUNC)  # a plain int: IntFlag's & is slow, once per packet
 
 
 class UdpSource:
@@ -161,7 +162,7 @@ class UdpSource:
     def _read_data(self) -> int:
         sock, rows, anc, ip = self._data, self._rows, self._anc, self.sensor_ip
         stamps, size_ok = self._stamps, self._size_ok
-        size, trunc = vlp16.DATA_PACKET_SIZE, socket.MSG_TRUNC
+        size, trunc = vlp16.DATA_PACKET_SIZE, _MSG_TRUNC
         n = filtered = truncated = received = 0
         cap = len(rows)
         while n < cap:
