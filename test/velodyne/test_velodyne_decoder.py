@@ -64,7 +64,7 @@ def test_strongest_pcap_agrees_with_velodyne_decoder_point_by_point(shared_data)
     peer = _peer_stream(pkts)
     assert ours.size == peer.size == 19579
     share, median = _agreement(ours, peer)
-    # Measured: 99.82 % within 1 cm, median 0.44 mm. The rest (ranges 29-94 m) comes from the
+    # Measured: 99.82 % within 1 cm, median 0.43 mm. The rest (ranges 29-94 m) comes from the
     # azimuth: the peer interpolates with the packet's mean rotation rate and rounds to 0.01
     # deg; we interpolate each block over its own gap to the next block (the manual's way).
     assert share >= 0.995
