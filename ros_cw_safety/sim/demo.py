@@ -31,9 +31,10 @@ def run(args: argparse.Namespace) -> int:
     from ros_cw_safety.evaluation.command import evaluate, summary_lines
 
     out = Path(args.out)
-    print(f'cw-safety demo: {args.scenario}, {args.duration:g} s of simulated time through the '
-          f'whole graph at the sensor\'s real rate (about {args.duration + 30:.0f} s, plus about '
-          'a minute for the detection-zone map the first time) ...', flush=True)
+    print(f'cw-safety demo: {args.scenario}, {args.duration:g} s of simulated time: rendered '
+          f'first, then sent through the whole graph at the sensor\'s real rate (about '
+          f'{args.duration + 20:.0f} s), then scored; 3 to 4 minutes in all on a busy 2-core '
+          'machine, the detection-zone map included ...', flush=True)
     t0 = time.monotonic()
     report = evaluate(args.scenario, out, duration_s=args.duration,
                       detection_zone=not args.no_detection_zone,
