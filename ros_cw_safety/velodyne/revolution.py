@@ -390,7 +390,7 @@ class RevolutionAssembler:
             return None
         first, last = int(t_ns[0]), int(t_ns[-1])
         stamp = first if self.cfg.stamp_at == 'first' else last
-        pts['time'] = ((t_ns - stamp) * 1e-9).astype(np.float32)
+        np.multiply(t_ns - stamp, 1e-9, out=pts['time'], casting='unsafe')
         coverage = float((last - first) * 1e-9 * self._rate_dps)
         self.stats.revolutions += 1
         self.stats.points += int(pts.size)
