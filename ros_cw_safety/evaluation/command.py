@@ -263,8 +263,9 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
             pics['detection_zone'] = str(plots.plot_detection_zone(
                 zone, out / 'detection_zone.png', f'{scenario}: detection zone'))
             report['detection_zone'] = {
-                body: {'full_detection_radius_m': r['full_detection_radius_m'],
-                       'height_m': r['height_m']}
+                body: {k: r.get(k) for k in ('height_m', 'full_detection_radius_m',
+                                             'target_radius_m', 'share_detected_within_target',
+                                             'rings_fully_detected_m')}
                 for body, r in zone['bodies'].items()}
     report['pictures'] = pics
     (out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')

@@ -171,8 +171,18 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                 full = float(r)
             elif len(row):
                 break
+        ok_rings = [float(r) for ri, r in enumerate(rings)
+                    if np.isfinite(rate[ri]).any()
+                    and np.all(rate[ri][np.isfinite(rate[ri])] >= required_rate)]
+        limit = 10.0 if posture == 'crouching' else 15.0  # the ISO 16001 targets
+        inner = rate[rings <= limit]
+        inner = inner[np.isfinite(inner)]
         out['bodies'][name] = {
             'rings_m': rings.tolist(), 'bearings_rad': bearings.tolist(),
+            'rings_fully_detected_m': ok_rings,
+            'target_radius_m': limit,
+            'share_detected_within_target': (float(np.mean(inner >= required_rate))
+                                             if inner.size else None),
             'rate': [[None if not math.isfinite(v) else float(v) for v in row] for row in rate],
             'height_m': 1.0 if posture == 'crouching' else float(height),
             'full_detection_radius_m': full,
