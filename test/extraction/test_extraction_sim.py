@@ -42,8 +42,11 @@ def test_ground_precision_and_recall_exceed_095_on_a_sloped_site_with_a_pit() ->
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    'short of target: recall 0.967, precision 0.84 (cones static only after '
-    'learning; w4 merged with the machine)'))
+    'short of target: recall 0.967, precision 0.843 (10 cone revolutions: cones 0.66 m '
+    'over the sloped local ground are worker-tall, static only after the map learnt them at '
+    'this 2 s sampling, and again unlearnt while a passing worker hides them; a sitting '
+    'person at 10 m looks the same in one revolution; w4 under the deck overhang merged with '
+    'the machine)'))
 def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     s = evaluate(sloped('fixed_site', 0.08, 0.04), SPREAD, cfg=scenario_config('fixed_site'),
                  score_from=LEARN)
@@ -53,8 +56,9 @@ def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    'short of target: recall/precision 0.967 (w4 beside the machine merges '
-    'with it; w2 climbing into the pit)'))
+    'short of target: recall/precision 0.967 (w4 stands under the deck overhang, '
+    'which is nearer the sensor than he is: merged with the machine; w2 walking down into '
+    'the pit shows only his head at terrain level; 2 machine parts worker-sized)'))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed_site(
         fixed_site) -> None:
     s = fixed_site
@@ -106,8 +110,9 @@ def test_crouching_and_sitting_workers_within_10_m_have_recall_095(posture: str)
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    'the bucket is below the lowest laser in nearly every revolution of '
-    'backhoe_swing'))
+    'with the scanner 3 m up and level the bucket is in view in 4% of the revolutions '
+    '(12 of 300); where it is, it is one cluster with the arm and the boom (the optional '
+    'front split, MachineConfig.front_half_width_m, is not yet accurate enough)'))
 def test_the_bucket_is_identified_in_95_percent_of_revolutions_it_is_seen_in() -> None:
     # The bucket is in view of the machine's scanner only while lifted (below the lowest
     # laser while digging): score the revolutions of the cycle where it returns points.
