@@ -146,6 +146,8 @@ class TrackerNode(Node):
         log_effective_config(self, self.cfg)
         self._tracker = Tracker(self.cfg.tracker)
         self._poses = PoseBuffer(capacity=200, tolerance_ns=round(self.cfg.odom_tolerance_s * 1e9))
+        # Sensor-frame twist by odometry stamp, for the scan-time compensation of candidates.
+        self._twists: deque = deque(maxlen=200)
         self._pending: deque = deque(maxlen=50)
         self._pub = self.create_publisher(DiagnosticArray, TOPIC_TRACKS, RELIABLE_QOS)
         self._markers = self.create_publisher(MarkerArray, TOPIC_TRACK_MARKERS, RELIABLE_QOS)
@@ -166,8 +168,13 @@ class TrackerNode(Node):
         if not np.isfinite(pose).all():
             self._counts['malformed'] += 1
             return
-        if not self._poses.add(_stamp_ns(msg.header), pose):
+        stamp_ns = _stamp_ns(msg.header)
+        if not self._poses.add(stamp_ns, pose):
             self._counts['odom_restarts'] += 1
+            self._twists.clear()
+        tw = msg.twist.twist
+        self._twists.append((stamp_ns, np.array([tw.linear.x, tw.linear.y, tw.linear.z,
+                                                 tw.angular.x, tw.angular.y, tw.angular.z])))
         self._last_odom = time.monotonic()
         self._drain()
 
@@ -204,12 +211,27 @@ class TrackerNode(Node):
                     continue
                 self._counts['odom_fallback'] += 1
                 pose = np.eye(4) if fb == FALLBACK_IDENTITY else self._poses.newest()
+                self._track(table, stamp_ns, pose, with_twist=fb != FALLBACK_IDENTITY)
+                continue
             self._track(table, stamp_ns, pose)
 
-    def _track(self, table: np.ndarray, stamp_ns: int, pose: np.ndarray) -> None:
+    def _twist_at(self, stamp_ns: int) -> np.ndarray | None:
+        # The twist of the newest odometry at or before the revolution (constant velocity).
+        best = None
+        for stamp, twist in reversed(self._twists):
+            if stamp <= stamp_ns + round(self.cfg.odom_tolerance_s * 1e9):
+                best = twist
+                break
+        if best is None and self._twists:
+            best = self._twists[0][1]
+        return best if best is not None and np.isfinite(best).all() else None
+
+    def _track(self, table: np.ndarray, stamp_ns: int, pose: np.ndarray,
+               with_twist: bool = True) -> None:
         t0 = time.perf_counter()
+        twist = self._twist_at(stamp_ns) if with_twist else None
         try:
-            tracks = self._tracker.update(table, stamp_ns, pose)
+            tracks = self._tracker.update(table, stamp_ns, pose, twist)
         except LateCandidatesError as err:
             self._counts['late_dropped'] += 1
             self.get_logger().warn(f'late candidates dropped: {err}', throttle_duration_sec=5.0)

@@ -1,0 +1,86 @@
+"""KISS-ICP odometry on the construction-site simulator: a swing of the upper structure."""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from ros_cw_safety.odometry import LidarOdometry, OdometryConfig
+from ros_cw_safety.sim import Simulator, parse_scenario
+
+# A site with structure around it (cabins, a container, stacks, hoarding) and the backhoe
+# swinging 90 deg in 4 s (from 4 s to 8 s; peak ~35 deg/s) with the scanner on its cab.
+SITE = """
+name: odometry_test_swing
+duration_s: 10.0
+seed: 3
+sensor: {mount: machine, x: 0.6, y: 0.5, height_m: 3.0, rpm: 600.0}
+machine: {x: 0.0, y: 0.0, cycle: {dig_yaw_deg: -45.0, dump_yaw_deg: 45.0, period_s: 16.0}}
+statics:
+  - {kind: truck, id: truck, x: 0.5, y: 5.6}
+  - {kind: post, id: post_1, x: -4.0, y: -7.0}
+  - {kind: post, id: post_2, x: 8.0, y: -7.0}
+  - {kind: box, id: cabin_1, x: -12.0, y: 6.0, yaw_deg: 20.0, size_x: 6.0, size_y: 2.5,
+     size_z: 2.6}
+  - {kind: box, id: cabin_2, x: -13.0, y: -6.0, yaw_deg: -15.0, size_x: 6.0, size_y: 2.5,
+     size_z: 2.6}
+  - {kind: box, id: container, x: 14.0, y: 9.0, yaw_deg: 35.0, size_x: 6.0, size_y: 2.4,
+     size_z: 2.6}
+  - {kind: box, id: stack, x: 12.0, y: -10.0, yaw_deg: 5.0, size_x: 3.0, size_y: 1.2, size_z: 1.0}
+  - {kind: box, id: stack_2, x: 3.0, y: 14.0, yaw_deg: 60.0, size_x: 2.0, size_y: 1.0, size_z: 1.4}
+  - {kind: box, id: hoarding_s, x: 0.0, y: -18.0, size_x: 30.0, size_y: 0.1, size_z: 2.0}
+  - {kind: box, id: hoarding_w, x: -20.0, y: 1.0, yaw_deg: 90.0, size_x: 24.0, size_y: 0.1,
+     size_z: 2.0}
+  - {kind: box, id: hoarding_n, x: 0.0, y: 20.0, size_x: 30.0, size_y: 0.1, size_z: 2.0}
+  - {kind: box, id: hoarding_e, x: 22.0, y: 1.0, yaw_deg: 90.0, size_x: 24.0, size_y: 0.1,
+     size_z: 2.0}
+workers:
+  - {id: w1, worker_id: w1, height_m: 1.72, path: [{x: 8.0, y: -3.5},
+     {x: 10.0, y: 3.0, speed_mps: 0.8}]}
+"""
+
+
+@lru_cache(maxsize=1)
+def _sim() -> Simulator:
+    return Simulator(parse_scenario(SITE, 'odometry_test_swing.yaml'), seed=0)
+
+
+def _pose(rev) -> np.ndarray:
+    p = rev.truth['sensor_pose']
+    c, s = math.cos(p['yaw']), math.sin(p['yaw'])
+    out = np.eye(4)
+    out[:2, :2] = [[c, -s], [s, c]]
+    out[:3, 3] = [p['x'], p['y'], p['z']]
+    return out
+
+
+def _yaw_deg(m: np.ndarray) -> float:
+    return math.degrees(math.atan2(m[1, 0], m[0, 0]))
+
+
+def _run(first: int, last: int, cfg: OdometryConfig):
+    sim = _sim()
+    revs = [sim.revolution_index(k) for k in range(first, last)]
+    odo = LidarOdometry(cfg)
+    results = [odo.register(r.points, r.stamp_ns) for r in revs]
+    ref = np.linalg.inv(_pose(revs[0]))
+    return [ref @ _pose(r) for r in revs], results
+
+
+def test_odometry_follows_a_90_degree_swing_on_the_simulated_site() -> None:
+    truth, results = _run(36, 82, OdometryConfig(max_num_threads=1))
+    assert results[0].pose == pytest.approx(np.eye(4))  # odom: the first revolution's stamp
+    assert _yaw_deg(truth[-1]) == pytest.approx(90.0, abs=1.0)
+    err = [_yaw_deg(np.linalg.inv(t) @ r.pose) for t, r in zip(truth, results, strict=True)]
+    # Lags the swing's acceleration by up to ~1.5 deg, settles when it stops (issue target:
+    # <= 1 deg after the swing; bench/bench_odometry_sim.py measures 360 deg and back).
+    assert max(abs(e) for e in err) < 2.5
+    assert abs(err[-1]) < 1.0
+    # Poses are at revolution stamps; pose_end (KISS-ICP's) is at the revolution's last point,
+    # the next revolution's stamp.
+    for k in (50, 60):
+        i = k - 36
+        assert _yaw_deg(results[i].pose_end) - _yaw_deg(results[i].pose) == pytest.approx(
+            _yaw_deg(truth[i + 1]) - _yaw_deg(truth[i]), abs=0.5)

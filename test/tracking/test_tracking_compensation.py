@@ -1,0 +1,88 @@
+"""Scan-time compensation of candidates and re-identification of lost workers (no ROS)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from ros_cw_safety.tracking import Tracker, TrackerConfig
+from ros_cw_safety.tracking.tracker import scan_fraction, scan_time_poses
+from tracking_synthetic import candidates, stamp, to_sensor, yaw_pose
+
+SWING_RAD_S = math.radians(30.0)
+REV_S = 0.1
+
+
+def test_scan_fraction_follows_the_clockwise_vlp16_azimuth_from_the_cut() -> None:
+    # decoder: y = -r sin(azimuth): azimuth 90 deg is -y, a quarter revolution after the cut.
+    x = np.array([1.0, 0.0, -1.0, 0.0])
+    y = np.array([0.0, -1.0, 0.0, 1.0])
+    assert scan_fraction(x, y) == pytest.approx([0.0, 0.25, 0.5, 0.75])
+    assert scan_fraction(np.array([0.0]), np.array([-1.0]), 90.0) == pytest.approx([0.0])
+
+
+def test_scan_time_poses_integrate_the_twist() -> None:
+    twist = np.array([1.0, 0.0, 0.0, 0.0, 0.0, SWING_RAD_S])
+    poses = scan_time_poses(np.eye(4), twist, np.array([0.0, 0.05]))
+    assert poses[0] == pytest.approx(np.eye(4))
+    assert math.atan2(poses[1][1, 0], poses[1][0, 0]) == pytest.approx(SWING_RAD_S * 0.05)
+    assert poses[1][0, 3] == pytest.approx(0.05)
+
+
+def _swinging_scan(worker_odom: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The still worker as a swinging scanner sees it: in the sensor frame at its scan time."""
+    pose = yaw_pose(SWING_RAD_S * k * REV_S)
+    # Fixed point: the sensor pose when the rotor points at the worker.
+    seen = to_sensor(worker_odom[None], pose)[0]
+    for _ in range(5):
+        u = float(scan_fraction(seen[:1], seen[1:])[0])
+        seen = to_sensor(worker_odom[None], yaw_pose(SWING_RAD_S * (k * REV_S + u * REV_S)))[0]
+    return candidates([(seen[0], seen[1])]), pose
+
+
+@pytest.mark.parametrize('compensate', [True, False])
+def test_a_still_worker_behind_a_swinging_scanner_stays_put_only_with_compensation(
+        compensate: bool) -> None:
+    worker = np.array([-10.0, 0.5])  # half a revolution after the cut
+    twist = np.array([0.0, 0.0, 0.0, 0.0, 0.0, SWING_RAD_S])
+    tracker = Tracker(TrackerConfig(compensate_scan_time=compensate))
+    for k in range(20):
+        cands, pose = _swinging_scan(worker, k)
+        tracks = tracker.update(cands, stamp(k), pose, twist)
+    (t,) = tracks
+    err = math.hypot(t.x - worker[0], t.y - worker[1])
+    # Without compensation the worker is off by 10 m x 30 deg/s x (its scan fraction, 0.66
+    # once the scanner has turned 57 deg) x 0.1 s = 0.35 m.
+    if compensate:
+        assert err < 0.02
+    else:
+        assert err == pytest.approx(0.35, abs=0.03)
+
+
+def _walk(tracker: Tracker, xy: tuple[float, float], k0: int, n: int) -> list:
+    out = []
+    for k in range(k0, k0 + n):
+        out = tracker.update(candidates([xy]), stamp(k), np.eye(4))
+    return out
+
+
+def test_a_worker_hidden_longer_than_the_hold_gets_the_old_id_back_nearby() -> None:
+    tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0))
+    (first,) = _walk(tracker, (5.0, 0.0), 0, 10)
+    for k in range(10, 110):  # hidden for 10 s: deleted after 3 s
+        assert all(t.occluded for t in tracker.update(candidates([]), stamp(k), np.eye(4)))
+    assert tracker.tracks() == []
+    (back,) = _walk(tracker, (7.0, 0.5), 110, 5)
+    assert back.id == first.id and tracker.counters.reidentified == 1
+
+
+def test_a_new_worker_beyond_walking_reach_gets_a_new_id_and_reid_can_be_disabled() -> None:
+    for cfg, far in ((TrackerConfig(occlusion_hold_s=3.0), (25.0, 0.0)),
+                     (TrackerConfig(occlusion_hold_s=3.0, reid_window_s=0.0), (6.0, 0.0))):
+        tracker = Tracker(cfg)
+        (first,) = _walk(tracker, (5.0, 0.0), 0, 10)
+        for k in range(10, 60):
+            tracker.update(candidates([]), stamp(k), np.eye(4))
+        (other,) = _walk(tracker, far, 60, 5)
+        assert other.id != first.id
