@@ -46,6 +46,9 @@ class StaticMap:
         self._thin_s = np.full(self._nxy * self._nxy, -np.inf, dtype=np.float32)
         # Where confident workers' centroids were (odom x, y, time s): finer than the columns.
         self._agent_xyt = np.zeros((0, 3), dtype=np.float32)
+        # Voxels of small objects (cones, posts) whose memory is kept while something hides
+        # them; see hold_occluded.
+        self._small = np.zeros(0, dtype=np.int64)
         self._t0_ns: int | None = None
         self._prev_ns: int | None = None
         tau = cfg.time_constant_s
@@ -58,6 +61,9 @@ class StaticMap:
         self._agent_s[:] = -np.inf
         self._thin_s[:] = -np.inf
         self._agent_xyt = np.zeros((0, 3), dtype=np.float32)
+        # Voxels of small objects (cones, posts) whose memory is kept while something hides
+        # them; see hold_occluded.
+        self._small = np.zeros(0, dtype=np.int64)
         self._t0_ns = self._prev_ns = None
 
     def _index(self, xyz_odom: np.ndarray) -> np.ndarray:
@@ -102,6 +108,53 @@ class StaticMap:
         ok = col >= 0
         out[ok] = self._now_s(stamp_ns) - self._agent_s[col[ok]] <= self.cfg.agent_memory_s
         return out
+
+    def track_small(self, xyz_odom: np.ndarray) -> None:
+        """Keep the voxels of these points (a small static-looking object) occlusion-aware."""
+        idx = self._index(xyz_odom)
+        self._small = np.union1d(self._small, idx[idx >= 0])
+
+    def hold_occluded(self, range_image_m: np.ndarray, pose: np.ndarray | None,
+                      stamp_ns: int) -> None:
+        """
+        Keep the memory of tracked small-object voxels hidden behind something this revolution.
+
+        ``range_image_m`` (16, W) is the revolution's range per pixel (inf where no return),
+        ``pose`` odom <- velodyne (None: identity). A tracked voxel not hit now whose pixels
+        return from well in front of it is hidden (a worker walking past a cone): its
+        occupancy is held instead of decaying. Voxels not hit for ``3 x time_constant_s``
+        are dropped from the tracking.
+        """
+        if self._small.size == 0:
+            return
+        now = self._now_s(stamp_ns)
+        j = self._small
+        j = j[now - self._last_s[j] < 3.0 * self.cfg.time_constant_s]
+        self._small = j
+        j = j[self._last_s[j] < now]
+        if j.size == 0:
+            return
+        v = self.cfg.voxel_size_m
+        nz, nxy = self._nz, self._nxy
+        iz = j % nz
+        ixy = j // nz
+        c = np.stack([(ixy // nxy - nxy // 2 + 0.5) * v, (ixy % nxy - nxy // 2 + 0.5) * v,
+                      (iz - nz // 2 + 0.5) * v], axis=1)
+        if pose is not None:
+            c = (c - pose[:3, 3]) @ pose[:3, :3]
+        r = np.linalg.norm(c, axis=1)
+        w = range_image_m.shape[1]
+        col = ((np.arctan2(c[:, 1], c[:, 0]) * (w / (2.0 * np.pi))).astype(np.int64)) % w
+        elev = np.degrees(np.arctan2(c[:, 2], np.hypot(c[:, 0], c[:, 1])))
+        row = np.clip(np.round((elev + 15.0) / 2.0), 0, 15).astype(np.int64)
+        # The voxel spans a few columns: hidden when the nearest return over them is well in
+        # front of it.
+        near = np.full(j.size, np.inf)
+        for dc in (-2, -1, 0, 1, 2):
+            near = np.minimum(near, range_image_m[row, (col + dc) % w])
+        hidden = j[near < r - 2.0 * v]
+        # Held: the time it was hidden does not count against it.
+        self._last_s[hidden] = now
 
     def mark_agent_centres(self, xy_odom: np.ndarray, stamp_ns: int) -> None:
         """Remember where confident workers' centroids (K, 2) in odom are now."""
@@ -184,7 +237,7 @@ class StaticMap:
         now = self._now_s(stamp_ns)
         dt = 0.1 if self._prev_ns is None else (stamp_ns - self._prev_ns) * 1e-9
         self._prev_ns = stamp_ns
-        dt = float(np.clip(dt, 0.01, 1.0))
+        dt = float(np.clip(dt, 0.01, self.cfg.max_gap_s))
         idx = self._index(xyz_odom)
         # Duplicates write the same value: no np.unique needed.
         j = idx[idx >= 0]

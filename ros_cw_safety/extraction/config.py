@@ -264,6 +264,10 @@ class BackgroundConfig:
         default=300.0, metadata=meta('A weak worker candidate (low, or on one ring) where a '
                                      'confident worker stood within this long never '
                                      'becomes static.', min=0.0, max=86400.0))
+    max_gap_s: float = field(
+        default=2.0, metadata=meta('A voxel occupied in two revolutions at most this far apart '
+                                   '(revolutions dropped between) counts as occupied all '
+                                   'along.', min=0.1, max=60.0))
     static_fraction: float = field(
         default=0.6, metadata=meta('A candidate is static when this fraction of its voxels '
                                    'is.', min=0.05, max=1.0))

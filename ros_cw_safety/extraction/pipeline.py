@@ -143,7 +143,7 @@ class Extractor:
         cand_of = np.full(cl.n_clusters, -1, dtype=np.int32)
         cand_of[sel] = cands['id'].astype(np.int32)
         t4 = time.perf_counter()
-        static_used = self._static(xyz, cl, cand_of, cands, stamp_ns, sensor_pose)
+        static_used = self._static(xyz, cl, cand_of, cands, stamp_ns, sensor_pose, ri)
         t5 = time.perf_counter()
         label, cluster_id = self._labels(points.shape[0], ri, gr, select, cl, cand_of, cands)
         t6 = time.perf_counter()
@@ -170,7 +170,7 @@ class Extractor:
         return out
 
     def _static(self, xyz: np.ndarray, cl, cand_of: np.ndarray, cands: np.ndarray,
-                stamp_ns: int, sensor_pose: np.ndarray | None) -> bool:
+                stamp_ns: int, sensor_pose: np.ndarray | None, ri: RangeImage) -> bool:
         smap = self.static_map
         if smap is None or cands.size == 0 and cl.point_index.size == 0:
             return smap is not None and (sensor_pose is not None
@@ -216,6 +216,18 @@ class Extractor:
         learn = np.ones(pts.shape[0], dtype=bool)
         learn[has] = ~confident[cid[has]]
         smap.update(pts[learn], stamp_ns)
+        # Small learned objects (cones, posts) keep their memory while a worker hides them.
+        foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
+        small = (foot <= self.cfg.classify.worker_max_footprint_m) & ~confident
+        if np.any(small):
+            sp = np.zeros(pts.shape[0], dtype=bool)
+            sp[has] = small[cid[has]]
+            smap.track_small(pts[sp])
+        have = ri.index >= 0
+        j = np.where(have, ri.index, 0)
+        rimg = np.where(have, np.sqrt(ri.range_xy_m[j] ** 2 + xyz[j, 2] ** 2), np.inf)
+        smap.hold_occluded(rimg, None if sensor_pose is None
+                           else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
         agent_pts = np.zeros(pts.shape[0], dtype=bool)
         agent_pts[has] = (worker & ~weak)[cid[has]]
         smap.mark_agents(pts[agent_pts], stamp_ns)

@@ -133,3 +133,26 @@ def test_a_confident_workers_recent_position_is_remembered_finer_than_the_column
     assert smap.agent_near(np.array([1.5, -6.7]), 10**9, 0.45)
     assert not smap.agent_near(np.array([1.4, -7.0]), 10**9, 0.45)
     assert not smap.agent_near(np.array([1.5, -6.7]), 400 * 10**9, 0.45)  # memory is 300 s
+
+
+def test_a_cone_hidden_by_a_passing_worker_keeps_its_static_memory() -> None:
+    from ros_cw_safety.extraction.background import StaticMap
+    from ros_cw_safety.extraction.config import BackgroundConfig
+
+    smap = StaticMap(BackgroundConfig(mode='fixed', time_constant_s=5.0, static_after_s=2.0))
+    cone = np.array([[6.1, 0.9, -1.0], [6.15, 0.85, -0.8]])
+    other = np.array([[-6.1, -0.9, -1.0]])  # a second cone nobody walks past
+    for k in range(40):  # 4 s seen
+        smap.update(np.vstack([cone, other]), k * 100_000_000)
+    smap.track_small(np.vstack([cone, other]))
+    assert smap.static_mask(cone, 40 * 100_000_000).all()
+    # 6 s (more than a time constant) with a worker at 3 m in front of the first cone.
+    width = 1800
+    image = np.full((16, width), np.inf)
+    col = int(np.arctan2(0.9, 6.1) / (2 * np.pi) * width)
+    image[:, col - 5:col + 6] = 3.0
+    for k in range(40, 100):
+        smap.update(np.zeros((0, 3)), k * 100_000_000)
+        smap.hold_occluded(image, None, k * 100_000_000)
+    assert smap.static_mask(cone, 100 * 100_000_000).all()
+    assert not smap.static_mask(other, 100 * 100_000_000).any()

@@ -42,11 +42,8 @@ def test_ground_precision_and_recall_exceed_095_on_a_sloped_site_with_a_pit() ->
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    'short of target: recall 0.967, precision 0.843 (10 cone revolutions: cones 0.66 m '
-    'over the sloped local ground are worker-tall, static only after the map learnt them at '
-    'this 2 s sampling, and again unlearnt while a passing worker hides them; a sitting '
-    'person at 10 m looks the same in one revolution; w4 under the deck overhang merged with '
-    'the machine)'))
+    'short of target: recall 0.967 (precision 0.983, ground 0.993/0.993): w4 under the '
+    'deck overhang merged with the machine, and once at 11.6 m with 17 points'))
 def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     s = evaluate(sloped('fixed_site', 0.08, 0.04), SPREAD, cfg=scenario_config('fixed_site'),
                  score_from=LEARN)
