@@ -3,7 +3,7 @@ Clustering of the above-ground points: voxel segmentation by region growing (26-
 
 Region growing over occupied voxels is the connected components of the voxel adjacency
 graph; it is computed at once (sorted voxel keys, one ``searchsorted`` per half-neighbourhood
-offset, ``scipy.sparse.csgraph.connected_components``) instead of a queue per seed. A
+offset, :func:`components`) instead of a queue per seed. A
 range-image pass adds the links voxels cannot see: the VLP-16's rings are 2 degrees apart, so
 at 20 m the same person's points on adjacent rings are 0.7 m apart vertically; vertically
 adjacent pixels of one column are linked when closer than ``vertical_gap_factor`` times the
@@ -18,8 +18,6 @@ from dataclasses import dataclass
 import numpy as np
 from ros_cw_safety.extraction.config import ClusteringConfig
 from ros_cw_safety.extraction.range_image import RangeImage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 _RING_SPACING_RAD = np.radians(2.0)
 # 13 of the 26 neighbour offsets: each undirected adjacency is found once.
@@ -30,6 +28,37 @@ _FRONT_MIN_LENGTH_M = 1.5
 _ARM_MAX_WIDTH_M = 0.35
 _BITS = 21
 _BIAS = 1 << (_BITS - 1)
+
+
+def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
+    """
+    Connected components of the undirected graph of ``n`` nodes and edges (a, b).
+
+    Returns (K, label (n,) int32 in 0..K-1, numbered by each component's lowest node, as
+    scipy.sparse.csgraph.connected_components does). Vectorised union-find: every round
+    hooks each root onto the smallest root it shares an edge with, then compresses the
+    paths fully, so the number of components joined by edges at least halves per round
+    (two rounds on a revolution's voxels); twice as fast as building a sparse matrix.
+    """
+    lab = np.arange(n, dtype=np.int64)
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    while a.size:
+        la, lb = lab[a], lab[b]
+        differ = la != lb
+        if not np.any(differ):
+            break
+        a, b, la, lb = a[differ], b[differ], la[differ], lb[differ]
+        # lab[x] <= x always holds, so the pointers never cycle.
+        np.minimum.at(lab, np.maximum(la, lb), np.minimum(la, lb))
+        while True:
+            nxt = lab[lab]
+            if np.array_equal(nxt, lab):
+                break
+            lab = nxt
+    root = lab == np.arange(n)
+    ids = np.cumsum(root) - 1
+    return int(root.sum()), ids[lab].astype(np.int32)
 
 
 @dataclass
@@ -115,8 +144,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
         c = np.concatenate(cols)
     else:
         r = c = np.zeros(0, dtype=np.int64)
-    graph = coo_matrix((np.ones(r.shape[0], dtype=np.int8), (r, c)), shape=(nv, nv))
-    n, vlabel = connected_components(graph, directed=False)
+    n, vlabel = components(nv, r, c)
     vlabel = vlabel.astype(np.int32)
     if cfg.merge_gap_m >= 0.0 and n > 1:
         n, vlabel = _merge_columns(xyz[idx], vlabel[inverse], vlabel, n, cfg)
@@ -152,9 +180,7 @@ def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: in
     join = overlap & (vgap <= cfg.merge_vertical_gap_m)
     if not np.any(join):
         return n, vlabel
-    graph = coo_matrix((np.ones(int(join.sum()), dtype=np.int8), (ia[join], ib[join])),
-                       shape=(n, n))
-    n2, comp = connected_components(graph, directed=False)
+    n2, comp = components(n, ia[join], ib[join])
     return int(n2), comp.astype(np.int32)[vlabel]
 
 

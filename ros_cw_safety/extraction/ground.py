@@ -27,10 +27,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ros_cw_safety.extraction.clustering import components
 from ros_cw_safety.extraction.config import GroundConfig
 from ros_cw_safety.extraction.range_image import RangeImage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 _MAX_VERTICAL_FRACTION = 0.7
 _NEIGHBOUR_BAND_M = 1.0
@@ -338,9 +337,7 @@ class GroundEstimator:
         pred = np.where(pa_ * pb_ > 0, np.sign(pa_) * np.minimum(np.abs(pa_), np.abs(pb_)), 0.0)
         join = flat[pa] & flat[pb] & (np.abs(mz[pb] - mz[pa] - pred)
                                        <= cfg.step_m + self._tan_join * dist)
-        g = coo_matrix((np.ones(int(join.sum()), dtype=np.int8), (pa[join], pb[join])),
-                       shape=(nc, nc))
-        _, comp = connected_components(g, directed=False)
+        _, comp = components(nc, pa[join], pb[join])
         comp_seeded = np.bincount(comp, seed_cell, comp.max() + 1) > 0
         ground_cell = flat & comp_seeded[comp]
         # Points: own cell plane, then the adjacent ground cells' planes (edge cells).

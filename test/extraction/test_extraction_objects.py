@@ -156,3 +156,22 @@ def test_a_cone_hidden_by_a_passing_worker_keeps_its_static_memory() -> None:
         smap.hold_occluded(image, None, k * 100_000_000)
     assert smap.static_mask(cone, 100 * 100_000_000).all()
     assert not smap.static_mask(other, 100 * 100_000_000).any()
+
+
+def test_the_vectorised_union_find_gives_scipys_connected_components() -> None:
+    from ros_cw_safety.extraction.clustering import components
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    rng = np.random.default_rng(0)
+    for trial in range(100):
+        n = int(rng.integers(1, 300))
+        if trial % 3 == 0:  # a long chain in random order (a wall, a rope)
+            perm = rng.permutation(n)
+            a, b = perm[:-1], perm[1:]
+        else:
+            a, b = rng.integers(0, n, (2, int(rng.integers(0, 400))))
+        k, lab = components(n, a, b)
+        graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
+        k2, lab2 = connected_components(graph, directed=False)
+        assert k == k2 and np.array_equal(lab, lab2)
