@@ -109,6 +109,11 @@ class StaticMap:
         out[ok] = self._now_s(stamp_ns) - self._agent_s[col[ok]] <= self.cfg.agent_memory_s
         return out
 
+    @property
+    def tracks_small(self) -> bool:
+        """Small-object voxels are tracked (hold_occluded has work to do)."""
+        return self._small.size > 0
+
     def track_small(self, xyz_odom: np.ndarray) -> None:
         """Keep the voxels of these points (a small static-looking object) occlusion-aware."""
         idx = self._index(xyz_odom)

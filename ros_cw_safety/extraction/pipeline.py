@@ -183,16 +183,21 @@ class Extractor:
             pts = transform(xyz[cl.point_index], np.asarray(sensor_pose, dtype=np.float64))
         cid = cand_of[cl.label]
         has = cid >= 0
-        static_pt = smap.static_mask(pts[has], stamp_ns)
-        frac = np.bincount(cid[has], static_pt, cands.size) / np.maximum(
-            np.bincount(cid[has], minlength=cands.size), 1)
         cls = cands['object_class']
         worker = cls == contract.CLASS_WORKER
         # Weak workers: low (a cone's height) or one ring (a rope); see background.py.
         weak = worker & ((cands['height_m'] < self.cfg.classify.confident_height_m)
                          | (self._rings < 2))
         confident = (worker & ~weak) | (cls == contract.CLASS_BUCKET)
-        recent = np.bincount(cid[has], smap.agent_recent(pts[has], stamp_ns),
+        # The map is asked only where the answer matters: confident agents are never static,
+        # and only weak workers are protected by the agent memory.
+        ask = has.copy()
+        ask[has] = ~confident[cid[has]]
+        static_pt = smap.static_mask(pts[ask], stamp_ns)
+        frac = np.bincount(cid[ask], static_pt, cands.size) / np.maximum(
+            np.bincount(cid[has], minlength=cands.size), 1)
+        ask[has] = weak[cid[has]]
+        recent = np.bincount(cid[ask], smap.agent_recent(pts[ask], stamp_ns),
                              cands.size) > 0
         static = (frac >= self.cfg.background.static_fraction) & ~confident \
             & ~(weak & recent)
@@ -223,11 +228,12 @@ class Extractor:
             sp = np.zeros(pts.shape[0], dtype=bool)
             sp[has] = small[cid[has]]
             smap.track_small(pts[sp])
-        have = ri.index >= 0
-        j = np.where(have, ri.index, 0)
-        rimg = np.where(have, np.sqrt(ri.range_xy_m[j] ** 2 + xyz[j, 2] ** 2), np.inf)
-        smap.hold_occluded(rimg, None if sensor_pose is None
-                           else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
+        if smap.tracks_small:
+            have = ri.index >= 0
+            j = np.where(have, ri.index, 0)
+            rimg = np.where(have, np.sqrt(ri.range_xy_m[j] ** 2 + xyz[j, 2] ** 2), np.inf)
+            smap.hold_occluded(rimg, None if sensor_pose is None
+                               else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
         agent_pts = np.zeros(pts.shape[0], dtype=bool)
         agent_pts[has] = (worker & ~weak)[cid[has]]
         smap.mark_agents(pts[agent_pts], stamp_ns)
