@@ -114,6 +114,35 @@ def summary_lines(report: dict) -> list[str]:
     ]
 
 
+# The issue's ISO 16001 targets: a standing body everywhere within 15 m, crouching within 10 m.
+ZONE_TARGET_M = {'standing': 15.0, 'crouching': 10.0}
+
+
+def zone_summary(zone: dict) -> dict:
+    """Per body: rings with every grid point detected, share detected within the target."""
+    import numpy as np
+
+    need = zone.get('required_rate', 0.9)
+    out = {}
+    for body, r in zone['bodies'].items():
+        rings = np.asarray(r['rings_m'], dtype=float)
+        rate = np.asarray(r['rate'], dtype=float)
+        ok = [float(x) for x, row in zip(rings, rate, strict=True)
+              if np.isfinite(row).any() and np.all(row[np.isfinite(row)] >= need)]
+        target = ZONE_TARGET_M.get(body)
+        inner = rate[rings <= target] if target else rate
+        inner = inner[np.isfinite(inner)]
+        out[body] = {
+            'height_m': r.get('height_m'),
+            'target_radius_m': target,
+            'share_detected_within_target': (float(np.mean(inner >= need)) if inner.size
+                                             else None),
+            'rings_fully_detected_m': ok,
+            'full_detection_radius_m': r.get('full_detection_radius_m'),
+        }
+    return out
+
+
 def _detection_zone_cached(scenario: str, out: Path, log: Callable[[str], None]) -> dict:
     """The detection-zone map, reused from ``out`` when scenario and code are unchanged."""
     import hashlib
@@ -262,11 +291,7 @@ def evaluate(scenario: str, out: Path, *, duration_s: float | None = None, fast:
         else:
             pics['detection_zone'] = str(plots.plot_detection_zone(
                 zone, out / 'detection_zone.png', f'{scenario}: detection zone'))
-            report['detection_zone'] = {
-                body: {k: r.get(k) for k in ('height_m', 'full_detection_radius_m',
-                                             'target_radius_m', 'share_detected_within_target',
-                                             'rings_fully_detected_m')}
-                for body, r in zone['bodies'].items()}
+            report['detection_zone'] = zone_summary(zone)
     report['pictures'] = pics
     (out / 'report.json').write_text(json.dumps(report, indent=2) + '\n')
     (out / 'report.md').write_text(report_markdown(report))

@@ -13,7 +13,8 @@ detected when a worker candidate lies within ``match_radius_m`` of the body in a
 To keep this affordable on a shared CPU, bodies that can neither shadow nor merge with each
 other are placed together (one ring at a time, grouped by their bearing and distance as seen
 from the sensor), each group with a fresh extractor.
-Grid points inside the machine or a static object are not testable and marked as such.
+Grid points inside the machine or a static object, or outside the room of an indoor scenario,
+are not testable and marked as such.
 """
 
 from __future__ import annotations
@@ -130,6 +131,7 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
         centre = (probe['sensor_pose']['x'], probe['sensor_pose']['y'])
         forward = probe['sensor_pose']['yaw']
     sensor_xy = (probe['sensor_pose']['x'], probe['sensor_pose']['y'])
+    hall = scn.hall  # indoors, only grid points inside the room are testable
     bearings = np.radians(np.arange(0.0, 360.0, step_deg))
     rings = np.asarray(rings_m, dtype=float)
     out: dict[str, Any] = {'scenario': scenario, 'centre': list(centre),
@@ -142,7 +144,8 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
             for k in range(len(bearings)):
                 a = forward + bearings[k]
                 x, y = centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)
-                if not _blocked(probe['objects'], x, y):
+                inside = hall is None or bool(hall.contains_xy(np.array(x), np.array(y)))
+                if inside and not _blocked(probe['objects'], x, y):
                     free[k] = (x, y)
             for placed in _groups(free, sensor_xy):
                 sim.clear_test_bodies()
@@ -171,18 +174,8 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                 full = float(r)
             elif len(row):
                 break
-        ok_rings = [float(r) for ri, r in enumerate(rings)
-                    if np.isfinite(rate[ri]).any()
-                    and np.all(rate[ri][np.isfinite(rate[ri])] >= required_rate)]
-        limit = 10.0 if posture == 'crouching' else 15.0  # the issue's ISO 16001 targets
-        inner = rate[rings <= limit]
-        inner = inner[np.isfinite(inner)]
         out['bodies'][name] = {
             'rings_m': rings.tolist(), 'bearings_rad': bearings.tolist(),
-            'rings_fully_detected_m': ok_rings,
-            'target_radius_m': limit,
-            'share_detected_within_target': (float(np.mean(inner >= required_rate))
-                                             if inner.size else None),
             'rate': [[None if not math.isfinite(v) else float(v) for v in row] for row in rate],
             'height_m': 1.0 if posture == 'crouching' else float(height),
             'full_detection_radius_m': full,
