@@ -18,11 +18,14 @@ class OdometryConfig:
         'Points nearer than this (the machine itself) are not registered, m.', min=0.0))
     deskew: bool = field(default=True, metadata=meta(
         'Motion-compensate each revolution with the per-point time field.'))
-    voxel_size_m: float = field(default=1.0, metadata=meta(
-        'Local map voxel size (KISS-ICP mapping.voxel_size; max_range / 100 is its default), m.',
-        min=0.05))
-    max_points_per_voxel: int = field(default=20, metadata=meta(
-        'Points kept per map voxel.', min=1, max=1000))
+    voxel_size_m: float = field(default=0.75, metadata=meta(
+        'Local map voxel size (KISS-ICP mapping.voxel_size), m. 0.75 measured best on the '
+        'simulated sites (bench/bench_odometry_sim.py: 1.0 lags a 360 deg swing by 1.5 deg, '
+        '0.5 costs ~4x the time and drifts more in travel).', min=0.05))
+    max_points_per_voxel: int = field(default=2, metadata=meta(
+        'Points kept per map voxel (KISS-ICP: 20). Few points per voxel keep long walls and '
+        'hoarding from pinning the travel direction (travel drift 11 % with 20, 2 % with 2).',
+        min=1, max=1000))
     initial_threshold_m: float = field(default=2.0, metadata=meta(
         'Initial correspondence threshold of the adaptive threshold, m.', min=0.01))
     min_motion_m: float = field(default=0.1, metadata=meta(

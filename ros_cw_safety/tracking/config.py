@@ -70,8 +70,9 @@ class TrackerConfig:
         'Speed above which a track becomes moving, m/s.', min=0.0))
     stopping_speed_mps: float = field(default=0.25, metadata=meta(
         'Speed below which a moving track becomes stopping (hysteresis), m/s.', min=0.0))
-    speed_smoothing_s: float = field(default=0.4, metadata=meta(
-        'Time constant of the speed low-pass used for the status, s.', min=0.0))
+    speed_smoothing_s: float = field(default=0.0, metadata=meta(
+        'Time constant of an extra low-pass of the Kalman speed for the status, s (0: none; '
+        'the filter is smooth enough, a low-pass made the status lag the truth).', min=0.0))
     height_smoothing_s: float = field(default=0.3, metadata=meta(
         'Time constant of the height and size low-pass, s.', min=0.0))
     standing_height_m: float = field(default=1.5, metadata=meta(
@@ -82,6 +83,13 @@ class TrackerConfig:
     standing_height_ratio: float = field(default=0.85, metadata=meta(
         'A sitting worker higher than this fraction of its standing height stands again '
         '(hysteresis).', min=0.1, max=1.0))
+    sitting_max_height_m: float = field(default=1.2, metadata=meta(
+        'A still worker is sitting or crouching only below this height too, m (the tallest '
+        'height seen overshoots: a banksman standing still must not flicker to sitting).',
+        min=0.3, max=2.5))
+    standing_min_height_m: float = field(default=1.3, metadata=meta(
+        'A sitting worker stands again above this height (or the ratio), m.', min=0.3,
+        max=2.5))
     max_backwards_s: float = field(default=1.0, metadata=meta(
         'A stamp older than the last update by more than this is a replay restart (reset); '
         'less is a late message (dropped), s.', min=0.0))
@@ -109,6 +117,10 @@ class TrackerConfig:
             raise ConfigError(
                 f'stopping_speed_mps: must be <= moving_speed_mps ({self.moving_speed_mps}), '
                 f'got {self.stopping_speed_mps}')
+        if self.sitting_max_height_m > self.standing_min_height_m:
+            raise ConfigError(
+                'sitting_max_height_m: must be <= standing_min_height_m '
+                f'({self.standing_min_height_m}), got {self.sitting_max_height_m}')
         if self.sitting_height_ratio > self.standing_height_ratio:
             raise ConfigError(
                 'sitting_height_ratio: must be <= standing_height_ratio '

@@ -590,8 +590,9 @@ class Tracker:
         st['standing'] = np.where(seen, np.maximum(st['standing'], st['height']),
                                   st['standing'])
         ref = st['standing']
-        sitting = np.where(st['sitting'], st['height'] < c.standing_height_ratio * ref,
-                           st['height'] < c.sitting_height_ratio * ref)
+        stand_up = np.minimum(c.standing_height_ratio * ref, c.standing_min_height_m)
+        sit_down = np.minimum(c.sitting_height_ratio * ref, c.sitting_max_height_m)
+        sitting = np.where(st['sitting'], st['height'] < stand_up, st['height'] < sit_down)
         st['sitting'] = worker & ~st['moving'] & sitting
 
 
