@@ -4,8 +4,9 @@
 Writes into ``--out``: ``report.json`` (the scorecard, nested as the issue lists it),
 ``report.md`` (the same as tables), ``birdseye.png``, ``alerts_timeline.png``,
 ``detection_zone.png``, and the run's raw material (``truth.jsonl``, ``recording.jsonl``,
-``graph.yaml``, ``graph.log``, ``sim.log``). ``--rescore`` scores an existing folder again
-without running anything (after a scorecard change, or to compare configurations).
+``graph.yaml``, ``graph.log``, ``render.log`` + ``replay.log``, or ``sim.log`` with
+``--live``). ``--rescore`` scores an existing folder again without running anything (after a
+scorecard change, or to compare configurations).
 """
 
 from __future__ import annotations

@@ -11,11 +11,19 @@ The eval runner: the simulator and the whole node graph, through the bring-up, r
    receive times; CPU time per node is read from ``/proc/<pid>/stat`` of the bring-up's
    children, from the moment the simulator starts (start-up imports are not per-revolution
    work) to the end of the run.
-4. The simulator runs for the scenario's duration at the sensor's real rate (``--fast``:
-   faster, where the simulator offers it), writing the ground truth.
+4. The sensor stream runs for the scenario's duration at the sensor's real rate. By default the
+   simulator renders the run into files first and :mod:`ros_cw_safety.evaluation.prerendered`
+   then sends them on time (ray casting cannot keep real time on a loaded machine; sending
+   can); ``live`` lets ``cw-safety sim --udp`` stream while it renders, ``fast`` sends as fast
+   as it renders.
+
+Scenario-derived installation parameters (:func:`scenario_parameters`: sensor height,
+mounting, machine offset, BLE antenna, a scenario's own zones file) are merged under the
+bring-up file's own values, and ``--set`` overrides on top.
 
 Everything is left in the output folder: ``graph.yaml`` (the effective bring-up), ``graph.log``,
-``sim.log``, ``truth.jsonl`` and ``recording.jsonl`` (the scorecard's inputs).
+``render.log`` and ``replay.log`` (or ``sim.log``), ``truth.jsonl`` and ``recording.jsonl``
+(the scorecard's inputs).
 """
 
 from __future__ import annotations

@@ -17,6 +17,8 @@ def test_eval_runs_the_graph_and_scores_what_the_built_nodes_produce(tmp_path, c
     ran = set(report['run']['nodes'])
     assert {'vlp16_driver', 'extraction'} <= ran
     assert report['run']['simulator']['revolutions'] == 40
+    assert report['run']['mode'] == 'prerendered'
+    assert report['run']['sender']['packets'] > 0
     # Every revolution the simulator sent came through the driver and the extraction (unless
     # the machine was too loaded for the simulator to keep real time: then it says so).
     if not report['run']['warnings']:
@@ -25,6 +27,7 @@ def test_eval_runs_the_graph_and_scores_what_the_built_nodes_produce(tmp_path, c
     assert report['perf']['cpu_ms_per_revolution']['extraction'] > 0.0
     truth = (out / 'truth.jsonl').read_text().splitlines()
     assert any('"sim_start"' in line for line in truth)
-    for name in ('graph.yaml', 'graph.log', 'sim.log', 'recording.jsonl', 'report.md',
+    for name in ('graph.yaml', 'graph.log', 'render.log', 'replay.log', 'recording.jsonl',
+                 'report.md',
                  'birdseye.png', 'alerts_timeline.png'):
         assert (out / name).is_file(), name
