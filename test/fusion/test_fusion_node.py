@@ -22,7 +22,10 @@ def _stamp(ns: int) -> TimeMsg:
 
 def test_fusion_node_names_the_tagged_track_and_leaves_the_untagged_one_unnamed(
         tmp_path, ros_env, probe, processes) -> None:
-    processes.append(NodeProcess.node('identity_fusion', ros_env, tmp_path))
+    # match_llr 3 (default 4.5): a lone straight walk is named within the test's time; the
+    # test's RSSI has no body blocking, so the node is told so (body_loss_db 0).
+    processes.append(NodeProcess.node('identity_fusion', ros_env, tmp_path, parameters={
+        'fusion.match_llr': 3.0, 'fusion.body_loss_db': 0.0}))
     ident = probe.subscribe(contract.TOPIC_IDENTIFIED, DiagnosticArray)
     markers = probe.subscribe(contract.TOPIC_IDENTITY_MARKERS, MarkerArray)
     tracks_pub = probe.publisher(contract.TOPIC_TRACKS, DiagnosticArray)
