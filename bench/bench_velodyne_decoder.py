@@ -34,14 +34,22 @@ REPO = Path(__file__).resolve().parent.parent
 BAG = REPO.parent / 'shared' / 'data' / 'vlp16_dual_nebula'
 
 
-def _per_packet_us(fn, n_packets: int, repeat: int) -> float:
-    fn()  # warm-up
-    best = float('inf')
+def _per_packet_us(fns: list, n_packets: int, repeat: int) -> list[float]:
+    """
+    Best CPU time of each function, us per packet.
+
+    The functions take turns, ``repeat`` rounds, so a load spike on the shared machine hits
+    them alike; process CPU time (not wall time) leaves out the time others ran instead.
+    """
+    best = [float('inf')] * len(fns)
+    for fn in fns:
+        fn()  # warm-up
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best / n_packets * 1e6
+        for i, fn in enumerate(fns):
+            t = time.process_time()
+            fn()
+            best[i] = min(best[i], time.process_time() - t)
+    return [b / n_packets * 1e6 for b in best]
 
 
 def bench_decoders(repeat: int) -> None:
@@ -106,25 +114,21 @@ def bench_decoders(repeat: int) -> None:
         sd.finish(True)
 
     rows = [
-        ('ours: Vlp16Decoder.decode, batches of 30 (one 20 ms read)', _per_packet_us(
-            ours(30), n, repeat)),
-        ('ours: Vlp16Decoder.decode, batches of 151 (one revolution)', _per_packet_us(
-            ours(151), n, repeat)),
-        ('ours: RevolutionAssembler.push every 20 ms read (30 packets)', _per_packet_us(
-            ours_assembler(30, False), n, repeat)),
-        ('ours: RevolutionAssembler.push once a revolution (the node)', _per_packet_us(
-            ours_assembler(30, True), n, repeat)),
-        ('velodyne-decoder ScanDecoder, prebuilt PacketVector', _per_packet_us(
-            peer_scan, n, repeat)),
-        ('velodyne-decoder ScanDecoder incl. PacketVector from bytes', _per_packet_us(
-            peer_scan_from_bytes, n, repeat)),
-        ('velodyne-decoder StreamDecoder.decode per packet', _per_packet_us(
-            peer_stream, n, repeat)),
+        ('ours: Vlp16Decoder.decode, batches of 30 (one 20 ms read)', ours(30)),
+        ('ours: Vlp16Decoder.decode, batches of 151 (one revolution)', ours(151)),
+        ('ours: RevolutionAssembler.push every 20 ms read (30 packets)',
+         ours_assembler(30, False)),
+        ('ours: RevolutionAssembler.push once a revolution (the node)',
+         ours_assembler(30, True)),
+        ('velodyne-decoder ScanDecoder, prebuilt PacketVector', peer_scan),
+        ('velodyne-decoder ScanDecoder incl. PacketVector from bytes', peer_scan_from_bytes),
+        ('velodyne-decoder StreamDecoder.decode per packet', peer_stream),
     ]
-    print(f'decoder speed, dual-return bag, {n} packets, best of {repeat} '
-          f'(velodyne-decoder {vd.__version__}):')
-    for name, us in rows:
-        print(f'  {name:<62s} {us:7.2f} us/packet')
+    us = _per_packet_us([fn for _, fn in rows], n, repeat)
+    print(f'decoder speed, dual-return bag, {n} packets, best CPU time of {repeat} '
+          f'interleaved rounds (velodyne-decoder {vd.__version__}):')
+    for (name, _), t in zip(rows, us, strict=True):
+        print(f'  {name:<62s} {t:7.2f} us/packet')
 
 
 def _cpu_s(pid: int) -> float:

@@ -373,8 +373,9 @@ class Vlp16Decoder:
             a = slot_az % np.float32(360000.0)
             lo, hi = self._fov[0] * 1000.0, self._fov[1] * 1000.0
             keep &= (a >= lo) & (a <= hi) if lo <= hi else (a >= lo) | (a <= hi)
-        ids = np.flatnonzero(keep).astype(np.int32)
-        p_i, s_i = np.divmod(ids, np.int32(_SLOTS))
+        # (intp indices: numpy converts any other index dtype in every gather)
+        ids = np.flatnonzero(keep)
+        p_i, s_i = np.divmod(ids, _SLOTS)
         m = ids.size
         words = np.empty((m, 6), np.float32)  # the POINT_DTYPE record as 6 words
         # x = d xy_scale cos(a), y = d xy_scale sin(-a); d * (xy_scale + i z_scale) in one
@@ -394,7 +395,7 @@ class Vlp16Decoder:
             ints[:, 4] = lay.ring_return[s_i]  # last / strongest
             # a second return weaker than the first (the slot before: the last return was the
             # strongest) is the second strongest
-            sec = np.flatnonzero(s_i & np.int32(1))
+            sec = np.flatnonzero(s_i & 1)
             if sec.size:
                 sec = sec[r[sec] < refl.reshape(-1)[ids[sec] - 1]]
                 ints[sec, 4] = lay.ring_return[s_i[sec] + _SLOTS]
@@ -403,9 +404,10 @@ class Vlp16Decoder:
             if last.all() or not last.any():
                 ints[:, 4] = lay.ring_return[s_i + (_SLOTS if last[0] else 0)]
             else:
-                ints[:, 4] = lay.ring_return[s_i + last[p_i] * np.int32(_SLOTS)]
-        pkt = p_i if idx is None else idx[p_i].astype(np.int32)
+                ints[:, 4] = lay.ring_return[s_i + last[p_i] * _SLOTS]
+        pkt = p_i if idx is None else idx[p_i]
         t_ns = stamps_ns[pkt]
+        pkt = pkt.astype(np.int32)  # (point_packet)
         t_ns += lay.offset_ns[s_i]
         if point_time:
             np.multiply(t_ns - stamp0, 1e-9, out=words[:, 5], casting='unsafe')
