@@ -282,18 +282,27 @@ class Tracker:
         dets = np.asarray(candidates)
         if dets.dtype != CANDIDATE_DTYPE:
             dets = dets.astype(CANDIDATE_DTYPE)
+        # Only what the tracker uses is moved into odom (the hot path): centroid and box size.
+        xyz = np.stack([dets['x'], dets['y'], dets['z']], axis=1).astype(float)
+        size = np.stack([dets['max_x'] - dets['min_x'], dets['max_y'] - dets['min_y'],
+                         dets['max_z'] - dets['min_z']], axis=1).astype(float)
         scan_dt = np.zeros(len(dets))
-        if pose is not None:
+        if pose is not None and len(dets):
             pose = np.asarray(pose, float)
-            if c.compensate_scan_time and len(dets):
-                scan_dt = scan_fraction(dets['x'], dets['y'], c.cut_azimuth_deg) * c.revolution_s
+            if c.compensate_scan_time:
+                scan_dt = scan_fraction(xyz[:, 0], xyz[:, 1], c.cut_azimuth_deg) * c.revolution_s
                 if twist is not None and np.isfinite(twist).all():
                     pose = scan_time_poses(pose, twist, scan_dt)
-            dets = candidates_to_odom(dets, pose)
-        finite = np.isfinite(dets['x']) & np.isfinite(dets['y']) & np.isfinite(dets['z'])
+            if pose.ndim == 2:
+                xyz = xyz @ pose[:3, :3].T + pose[:3, 3]
+                size = size @ np.abs(pose[:3, :3]).T  # extents of the rotated box
+            else:
+                xyz = np.einsum('kij,kj->ki', pose[:, :3, :3], xyz) + pose[:, :3, 3]
+                size = np.einsum('kij,kj->ki', np.abs(pose[:, :3, :3]), size)
+        finite = np.isfinite(xyz).all(axis=1)
         if not finite.all():
             self.counters.nan_dropped += int((~finite).sum())
-            dets, scan_dt = dets[finite], scan_dt[finite]
+            dets, scan_dt, xyz, size = dets[finite], scan_dt[finite], xyz[finite], size[finite]
         self.counters.updates += 1
 
         dt = 0.0 if self._last_ns is None else (stamp_ns - self._last_ns) * 1e-9
@@ -301,8 +310,9 @@ class Tracker:
         self._predict(dt)
         self._expire(stamp_ns)
 
-        z = np.stack([dets['x'], dets['y']], axis=1).astype(float)
+        z = xyz[:, :2]
         det_class = dets['object_class'].astype(np.int64).clip(0, _N_CLASSES - 1)
+        height = dets['height_m'].astype(float)
         ti, di = self._associate(z, stamp_ns)
         n = len(self._x)
         matched = np.zeros(n, dtype=bool)
@@ -313,12 +323,14 @@ class Tracker:
         if len(ti):
             # A detection describes its scan time: back to the stamp along the track.
             self._kalman_update(ti, z[di] - self._x[ti, 2:] * scan_dt[di, None])
-            self._observe(ti, dets[di], z[di], det_class[di], stamp_ns, dt)
+            self._observe(ti, xyz[di, 2], size[di], height[di], z[di], det_class[di],
+                          stamp_ns, dt)
         self._miss(~matched)
         unmatched = np.ones(len(dets), dtype=bool)
         unmatched[di] = False
         if unmatched.any():
-            self._birth(dets[unmatched], z[unmatched], det_class[unmatched], stamp_ns)
+            self._birth(xyz[unmatched, 2], size[unmatched], height[unmatched], z[unmatched],
+                        det_class[unmatched], stamp_ns)
         self._status(dt)
         return self.tracks()
 
@@ -489,16 +501,16 @@ class Tracker:
         k = p[:, :, :2] @ s_inv  # (k, 4, 2)
         y = z - x[:, :2]
         self._x[ti] = x + np.einsum('kij,kj->ki', k, y)
-        ikh = np.broadcast_to(np.eye(4), p.shape).copy()
-        ikh[:, :, :2] -= k
-        # Joseph form keeps P symmetric positive definite.
-        self._p[ti] = ikh @ p @ ikh.transpose(0, 2, 1) + (k @ k.transpose(0, 2, 1)) * self._r
+        # P - K H P (H = [I 0]), symmetrised: cheaper than the Joseph form and as stable for
+        # this optimal gain with a 2x2 innovation.
+        p_new = p - k @ p[:, :2, :]
+        self._p[ti] = 0.5 * (p_new + p_new.transpose(0, 2, 1))
 
     def _alpha(self, dt: float, tau: float) -> float:
         return 1.0 if tau <= 0.0 or dt <= 0.0 else 1.0 - math.exp(-dt / tau)
 
-    def _observe(self, ti: np.ndarray, dets: np.ndarray, z: np.ndarray, klass: np.ndarray,
-                 stamp_ns: int, dt: float) -> None:
+    def _observe(self, ti: np.ndarray, zc: np.ndarray, size: np.ndarray, height: np.ndarray,
+                 z: np.ndarray, klass: np.ndarray, stamp_ns: int, dt: float) -> None:
         c = self.config
         st = self._s
         st['last_seen_ns'][ti] = stamp_ns
@@ -509,15 +521,13 @@ class Tracker:
         votes = st['votes'][ti]
         best = np.argmax(votes, axis=1)
         cur = st['klass'][ti]
+        k = np.arange(len(ti))
         # Ties keep the current class so the label does not flicker.
-        st['klass'][ti] = np.where(votes[np.arange(len(ti)), best]
-                                   > votes[np.arange(len(ti)), cur], best, cur)
+        st['klass'][ti] = np.where(votes[k, best] > votes[k, cur], best, cur)
         a = self._alpha(dt, c.height_smoothing_s)
-        size = np.stack([dets['max_x'] - dets['min_x'], dets['max_y'] - dets['min_y'],
-                         dets['max_z'] - dets['min_z']], axis=1).astype(float)
         st['size'][ti] += a * (size - st['size'][ti])
-        st['z'][ti] += a * (dets['z'].astype(float) - st['z'][ti])
-        st['height'][ti] += a * (dets['height_m'].astype(float) - st['height'][ti])
+        st['z'][ti] += a * (zc - st['z'][ti])
+        st['height'][ti] += a * (height - st['height'][ti])
         newly = ~st['confirmed'][ti] & (np.bitwise_count(st['window'][ti]) >= c.confirm_hits)
         if newly.any():
             rows = ti[newly]
@@ -540,9 +550,10 @@ class Tracker:
         if dead.any():
             self._remove(~dead)
 
-    def _birth(self, dets: np.ndarray, z: np.ndarray, klass: np.ndarray, stamp_ns: int) -> None:
+    def _birth(self, zc: np.ndarray, size: np.ndarray, height: np.ndarray, z: np.ndarray,
+               klass: np.ndarray, stamp_ns: int) -> None:
         c = self.config
-        n = len(dets)
+        n = len(z)
         new = self._empty_state(n)
         new['id'] = np.arange(self._next_id, self._next_id + n, dtype=np.int64)
         self._next_id += n
@@ -554,10 +565,9 @@ class Tracker:
         new['hits'][:] = 1
         new['votes'][np.arange(n), klass] = 1.0
         new['klass'] = klass.copy()
-        new['size'] = np.stack([dets['max_x'] - dets['min_x'], dets['max_y'] - dets['min_y'],
-                                dets['max_z'] - dets['min_z']], axis=1).astype(float)
-        new['z'] = dets['z'].astype(float)
-        new['height'] = dets['height_m'].astype(float)
+        new['size'] = size.copy()
+        new['z'] = zc.copy()
+        new['height'] = height.copy()
         new['standing'][:] = c.standing_height_m
         new['confirmed'][:] = c.confirm_hits <= 1
         self.counters.tracks_born += n
