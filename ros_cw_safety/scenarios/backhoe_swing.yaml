@@ -4,11 +4,23 @@ name: backhoe_swing
 description: Scanner on the swinging backhoe, dig-swing-dump cycles, four tagged workers.
 duration_s: 60.0
 seed: 2
+# Sensor mount (upper-structure frame: x forward along the boom, y left, swing centre on the
+# ground). The model's cab is the box x -0.15..0.85, y 0.05..0.95, roof at 2.6 m, left of the
+# boom (boom pivot y -0.25); the deck is 1.6 m high. The VLP-16 sits level on a 0.15 m bracket
+# on the FRONT-LEFT corner of the cab roof (2.75 m): the cab roof and deck behind it return only
+# the steepest lasers within ~2 m (no shadow for a person at 10 m), and the boom/arm shadows a
+# narrow sector front-right (bearings ~330-345 deg from the boom direction) only while raised for
+# the dump. The parked dump truck (4.5 m left of the swing centre) is a real occluder: with the
+# statics in place, a body 10 m left of the machine at dig (bearings ~60-120 deg) is behind it.
+# Bucket visibility is bounded by the level +-15 deg field of view: the bucket is 15-65 deg below
+# the sensor over the cycle (in the pit while digging), so it is in view (>= 20 points) only
+# around the dump (~10 % of revolutions; the earlier 3.0 m mount at x 0.6 y 0.5: 0 %). Seeing it
+# for most of the cycle needs a downward pitch, which the simulator does not model (level mount).
 sensor:
   mount: machine       # x, y, height_m in the upper-structure frame (swing centre on the ground)
-  x: 0.6
-  y: 0.5
-  height_m: 3.0        # on a bracket above the cab roof
+  x: 0.8
+  y: 0.9
+  height_m: 2.75       # cab roof (2.6 m) front-left corner + 0.15 m bracket
   yaw_deg: 0.0
   rpm: 600.0
   return_mode: strongest
