@@ -10,6 +10,7 @@ zones/markers (latched, whenever they change). Decisions live in ros_cw_safety.z
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -61,6 +62,7 @@ from ros_cw_safety.zones.framework import (
 )
 from ros_cw_safety.zones.geometry import machine_pose_from_sensor, yaw_from_quaternion
 from ros_cw_safety.zones.site_file import load_site
+from ros_cw_safety.zones.track_input import parse_tracks
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -78,18 +80,6 @@ def resolve_zones_file(name: str) -> Path:
     if p.is_absolute() or p.is_file():
         return p
     return config_dir() / p
-
-
-def _f(values: dict[str, str], key: str, default: float = math.nan) -> float:
-    try:
-        return float(values.get(key, default))
-    except (TypeError, ValueError):
-        return math.nan
-
-
-def _b(values: dict[str, str], key: str, default: bool = False) -> bool:
-    v = values.get(key)
-    return default if v is None else v.strip().lower() in ('true', '1', 'yes')
 
 
 def _stamp_ns(stamp) -> int:  # noqa: ANN001 - builtin_interfaces/Time
@@ -249,34 +239,10 @@ class GeofenceNode(Node):
                 self._publish_alerts_if_changed()
 
     def _parse(self, msg: DiagnosticArray) -> tuple[list[Agent], Bucket | None, dict]:
-        agents, buckets, idents = [], [], {}
-        classes = self.cfg.alert.agent_classes
-        for st in msg.status:
-            if not st.name.startswith('track/'):
-                continue
-            v = values_dict(st)
-            try:
-                tid = int(v.get('id', st.name.split('/', 1)[1]))
-            except ValueError:
-                self.bad_messages += 1
-                continue
-            x, y = _f(v, 'x_m'), _f(v, 'y_m')
-            if not (math.isfinite(x) and math.isfinite(y)):
-                self.bad_messages += 1
-                continue
-            vx, vy = _f(v, 'vx_mps', 0.0), _f(v, 'vy_mps', 0.0)
-            vx, vy = (vx, vy) if math.isfinite(vx) and math.isfinite(vy) else (0.0, 0.0)
-            cls = v.get('class', st.message or 'unknown')
-            if 'identity' in v:
-                idents[tid] = (v.get('worker_id', ''), v.get('worker_name', ''), v['identity'])
-            if cls == 'bucket':
-                seen = _f(v, 'last_seen_ns', 0.0)
-                buckets.append(Bucket(x, y, vx, vy, int(seen) if math.isfinite(seen) else 0))
-            elif cls in classes:
-                agents.append(Agent(tid, x, y, vx, vy, v.get('status', 'moving'),
-                                    _b(v, 'occluded'), _b(v, 'confirmed', True)))
-        bucket = max(buckets, key=lambda b: b.last_seen_ns, default=None)
-        return agents, bucket, idents
+        parsed = parse_tracks(((st.name, st.message, values_dict(st)) for st in msg.status),
+                              self.cfg.alert.agent_classes)
+        self.bad_messages += parsed.bad
+        return parsed.agents, parsed.bucket, parsed.identities
 
     def _on_identified(self, msg: DiagnosticArray) -> None:
         now = self._mono_ns()
@@ -301,9 +267,9 @@ class GeofenceNode(Node):
             wid, name, ident = self._identities.get(a.track_id, ('', '', ''))
             if not fresh:
                 wid, name, ident = '', '', c.IDENTITY_STALE if ident else ''
-            out.append(Agent(a.track_id, a.x_m, a.y_m, a.vx_mps, a.vy_mps, a.status, a.occluded,
-                             a.confirmed, wid if ident == c.IDENTITY_MATCHED else '',
-                             name if ident == c.IDENTITY_MATCHED else '', ident))
+            out.append(dataclasses.replace(
+                a, worker_id=wid if ident == c.IDENTITY_MATCHED else '',
+                worker_name=name if ident == c.IDENTITY_MATCHED else '', identity=ident))
         return out
 
     def _revolution(self, stamp_ns: int, agents: list[Agent], bucket: Bucket | None,

@@ -332,6 +332,8 @@ class GeofenceEngine:
         for agent in agents:
             if cfg.alert.require_confirmed and not agent.confirmed:
                 continue
+            if agent.height_m > cfg.alert.max_person_height_m:
+                continue  # taller than a person: part of the machine or a vehicle
             present.add(agent.track_id)
             enter = self._classify(agent, bucket, zones, operated, widen=False)
             hold = self._classify(agent, bucket, zones, operated, widen=True)

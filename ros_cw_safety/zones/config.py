@@ -37,7 +37,9 @@ class MachineConfig:
         'Width of the boom, arm and bucket strip from the swing centre to the bucket.',
         min=0.1, max=5.0))
     max_reach_m: float = field(default=8.5, metadata=meta(
-        'Reach assumed along the heading when no bucket track is fresh (fail safe).',
+        'Horizontal reach of the bucket tip from the swing centre at full extension (spec '
+        'sheet): assumed along the heading when no bucket track is fresh (fail safe), and the '
+        'largest radius of the swing circle.',
         min=0.5, max=30.0))
     min_reach_m: float = field(default=2.0, metadata=meta(
         'A bucket track closer than this to the swing centre is ignored (sensor self-returns).',
@@ -110,6 +112,10 @@ class AlertConfig:
         'Only confirmed tracks are agents (M of N detections in the tracker).'))
     agent_classes: tuple[str, ...] = field(default=('worker',), metadata=meta(
         'Track classes treated as agents (people).'))
+    max_person_height_m: float = field(default=2.2, metadata=meta(
+        'A track taller than this is no person (the boom or bucket seen as a worker for a few '
+        'revolutions, a truck side): it is not an agent. Workers measure 0.4-2.05 m in the '
+        'simulator runs.', min=1.0, max=5.0))
     bucket_danger_when_stopped: bool = field(default=False, metadata=meta(
         'DANGER near the bucket even while the machine is stopped.'))
 

@@ -62,6 +62,8 @@ class Agent:
     worker_id: str = ''
     worker_name: str = ''
     identity: str = ''  # MATCHED | AMBIGUOUS | NO_CANDIDATE | STALE | '' (no identity node)
+    height_m: float = math.nan  # top above the ground (tracker); NaN when not given
+    age_s: float = math.nan  # since the track was created; NaN when not given
 
     @property
     def label(self) -> str:

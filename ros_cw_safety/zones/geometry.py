@@ -116,7 +116,10 @@ def footprint_points(
     parts = [body]
     if cfg.tail_swing_radius_m > 0.0:
         parts.append(_circle(pose.x_m, pose.y_m, cfg.tail_swing_radius_m + margin_m))
-    tip = bucket_xy if bucket_xy is not None else pose.heading_point(cfg.max_reach_m)
+    # max_reach_m is the bucket tip's reach (the spec sheet's), so the assumed bucket centre
+    # lies half a bucket inside it.
+    tip = bucket_xy if bucket_xy is not None else pose.heading_point(
+        max(cfg.max_reach_m - cfg.arm_width_m / 2.0, 0.0))
     parts.append(_circle(tip[0], tip[1], cfg.arm_width_m / 2.0 + margin_m, 8))
     return np.vstack(parts)
 
@@ -163,8 +166,15 @@ class SweptArea:
 
     @property
     def reach_m(self) -> float:
-        """Largest bucket reach over the history (max_reach_m when no bucket was seen)."""
-        return max((r for _, r in self._reaches), default=self.machine.max_reach_m)
+        """
+        Largest bucket tip reach over the history (max_reach_m when no bucket was seen).
+
+        The tip lies half a bucket beyond the bucket track's centre; the machine cannot reach
+        further than max_reach_m, so a farther "bucket" (a misdetection) does not grow it.
+        """
+        half = self.machine.arm_width_m / 2.0
+        seen = max((r + half for _, r in self._reaches), default=self.machine.max_reach_m)
+        return min(seen, self.machine.max_reach_m)
 
     @property
     def polygon(self) -> Polygon | None:
@@ -217,7 +227,7 @@ class SweptArea:
         if self._closed_union is not None:
             parts.append(self._closed_union)
         if self.cfg.swing_circle:
-            radius = self.reach_m + self.machine.arm_width_m / 2.0 + self.cfg.margin_m
+            radius = self.reach_m + self.cfg.margin_m
             parts.append(shapely.Polygon(_circle(pose.x_m, pose.y_m, radius, 32)))
         swept = shapely.union_all(parts)
         if self.cfg.simplify_m > 0.0:

@@ -28,7 +28,7 @@ REV = 100_000_000  # ns per revolution
 POSE = MachinePose(0.0, 0.0, 0.0)
 # A 5 m swing circle (fixed reach, no bucket): the fence edge is at x = 5.0 on the axis.
 CFG = GeofenceConfig(
-    machine=MachineConfig(max_reach_m=4.5, arm_width_m=1.0, tail_swing_radius_m=1.0,
+    machine=MachineConfig(max_reach_m=5.0, arm_width_m=1.0, tail_swing_radius_m=1.0,
                           operating_hold_s=600.0),
     motion_area=MotionAreaConfig(margin_m=0.0, simplify_m=0.0),
     alert=AlertConfig(danger_radius_m=1.5, caution_buffer_m=2.0, hysteresis_m=0.3,
@@ -182,3 +182,33 @@ def test_danger_episode_is_appended_to_the_transgression_log(tmp_path) -> None:
     rec = json.loads(lines[0])
     assert rec['worker_name'] == 'Sato' and rec['zone'] == 'motion_area'
     assert math.isclose(rec['duration_s'], 1.5)  # 1.0 s inside + 0.5 s exit hold
+
+
+def test_a_track_taller_than_a_person_is_no_agent_but_every_person_height_is() -> None:
+    # The boom or bucket seen as a "worker" for a second (2.33 m tall in every machine
+    # scenario) raised false DANGERs; workers measured 0.4-2.05 m.
+    engine = GeofenceEngine(CFG, SITE)
+    for k, h in enumerate((0.4, 1.0, 1.75, 2.05, math.nan)):
+        step = engine.step(k * REV, POSE, [Agent(k, 3.0, 0.0, height_m=h)], None)
+        assert [a.level for a in step.alerts if a.agent.track_id == k] == ['DANGER']
+    engine = GeofenceEngine(CFG, SITE)
+    step = engine.step(0, POSE, [Agent(9, 3.0, 0.0, height_m=2.33)], None)
+    assert step.alerts == []
+
+
+def test_track_statuses_parse_into_agents_with_height_and_age_and_the_freshest_bucket() -> None:
+    from ros_cw_safety.zones.track_input import parse_tracks
+
+    statuses = [
+        ('track/3', 'worker', {'id': '3', 'class': 'worker', 'x_m': '1.0', 'y_m': '2.0',
+                               'height_m': '1.7', 'age_s': '4.5', 'confirmed': 'false'}),
+        ('track/4', 'bucket', {'class': 'bucket', 'x_m': '5', 'y_m': '0', 'last_seen_ns': '7'}),
+        ('track/5', 'bucket', {'class': 'bucket', 'x_m': '6', 'y_m': '0', 'last_seen_ns': '9'}),
+        ('track/6', 'worker', {'class': 'worker', 'x_m': 'nan', 'y_m': '0'}),
+        ('track/x', 'worker', {'class': 'worker', 'x_m': '0', 'y_m': '0'}),
+        ('track/8', 'static', {'class': 'static', 'x_m': '0', 'y_m': '0'}),
+    ]
+    p = parse_tracks(statuses, ('worker',))
+    assert [(a.track_id, a.height_m, a.age_s, a.confirmed) for a in p.agents] == \
+        [(3, 1.7, 4.5, False)]
+    assert p.bucket.x_m == 6.0 and p.bad == 2

@@ -78,11 +78,25 @@ def test_swing_circle_uses_the_recent_reach_or_max_reach_without_bucket() -> Non
     pose = MachinePose(2.0, 1.0, 0.0)
     area.update(0, pose, None)
     assert math.isclose(area.reach_m, 7.0)
-    assert area.polygon.contains(Point(2.0 - 7.2, 1.0))  # behind, at full reach
+    assert area.polygon.contains(Point(2.0 - 6.95, 1.0))  # behind, at full reach
     area2 = SweptArea(MACHINE, cfg)
     area2.update(0, pose, _bucket(pose, 4.0))
-    assert math.isclose(area2.reach_m, 4.0)
+    assert math.isclose(area2.reach_m, 4.5)  # the tip: half the bucket beyond its centre
     assert not area2.polygon.contains(Point(2.0 - 5.0, 1.0))
+
+
+def test_motion_area_is_no_larger_than_the_machines_tip_reach_plus_the_margin() -> None:
+    # max_reach_m is the bucket tip's reach: the area is that disc plus margin_m, not more
+    # (a worker 0.5 m beyond the disc was DANGER in every machine scenario).
+    cfg = MotionAreaConfig(swing_circle=True, margin_m=0.3, simplify_m=0.0)
+    pose = MachinePose(0.0, 0.0, 0.0)
+    for bucket in (None, _bucket(pose, 6.9), _bucket(pose, 12.0)):  # none, near, misdetected
+        area = SweptArea(MACHINE, cfg)
+        area.update(0, pose, bucket)
+        assert area.reach_m <= 7.0
+        assert area.polygon.contains(Point(0.0, 7.25))
+        assert not area.polygon.contains(Point(0.0, 7.45))
+        assert not area.polygon.contains(Point(7.45, 0.0)) or bucket is not None
 
 
 def test_time_to_entry_from_velocity() -> None:
