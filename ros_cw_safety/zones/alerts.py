@@ -145,7 +145,11 @@ class MachineState:
                           or self.travel_speed_mps > cfg.operating_travel_speed_mps)
             else:
                 moving = False
-        if bucket is not None and math.hypot(bucket.vx_mps, bucket.vy_mps) > \
+        # Stopped needs evidence: a bucket seen and still. Without a fresh bucket track the
+        # front cannot be seen (a fixed scanner sees no swing in its odometry), so the machine
+        # counts as operated (fail safe: a worker in the area of a digging machine whose bucket
+        # was lost got only CAUTION for 20 s on fixed_site).
+        if bucket is None or math.hypot(bucket.vx_mps, bucket.vy_mps) > \
                 cfg.operating_bucket_speed_mps:
             moving = True
         self._prev = (stamp_ns, pose)

@@ -212,3 +212,18 @@ def test_track_statuses_parse_into_agents_with_height_and_age_and_the_freshest_b
     assert [(a.track_id, a.height_m, a.age_s, a.confirmed) for a in p.agents] == \
         [(3, 1.7, 4.5, False)]
     assert p.bucket.x_m == 6.0 and p.bad == 2
+
+
+def test_machine_counts_as_operated_without_a_bucket_and_stopped_only_when_the_bucket_is_still(
+) -> None:
+    from ros_cw_safety.zones.alerts import MachineState
+
+    cfg = MachineConfig(operating_hold_s=1.0)
+    still = MachineState(cfg)
+    unseen = MachineState(cfg)
+    parked = Bucket(5.0, 0.0)
+    for k in range(30):  # 3 s of a fixed scanner: the pose never changes
+        s_still = still.update(k * REV, POSE, parked)
+        s_unseen = unseen.update(k * REV, POSE, None)
+    assert s_still == 'stopped'
+    assert s_unseen == 'operated'  # the front is not seen: fail safe
