@@ -39,7 +39,7 @@ from ros_cw_safety.extraction import ExtractionConfig, Extractor  # noqa: E402
 from ros_cw_safety.odometry import LidarOdometry, OdometryConfig  # noqa: E402
 from ros_cw_safety.tracking import Tracker, TrackerConfig  # noqa: E402
 from ros_cw_safety.tracking.tracker import fractional_twist  # noqa: E402
-from sim_revolutions import load_revolutions, scenario_path  # noqa: E402
+from sim_revolutions import cache_key, load_revolutions, scenario_path  # noqa: E402
 
 
 def tracker_sets(items: list[str]) -> dict:
@@ -95,9 +95,10 @@ def extract(revs, poses, moving: bool) -> tuple[list[np.ndarray], float]:
     return out, float(np.median(ms))
 
 
-def _cached_extract(scene, src, revs, poses, moving, reuse: bool):
+def _cached_extract(scene, src, revs, poses, moving, reuse: bool, seed: int = 0):
+    # Keyed by the scenario's content too: a changed scenario gives other revolutions.
     f = Path(os.environ.get('CW_SIM_CACHE', '/tmp/cw_sim_cache')) / \
-        f'candidates_{scene}_{src}_{len(revs)}.pkl'
+        f'candidates_{cache_key(scene, seed)}_{src}_{len(revs)}.pkl'
     if reuse and f.exists():
         return pickle.loads(f.read_bytes())
     out = extract(revs, poses, moving)
@@ -158,7 +159,7 @@ def main() -> int:
                 src = 'truth'
             if src not in cache:
                 cache[src] = _cached_extract(scene, src, revs, poses, moving,
-                                             args.reuse_candidates)
+                                             args.reuse_candidates, args.seed)
             cands, ex_ms = cache[src]
             if variant == 'none':
                 poses, twists = [np.eye(4)] * len(revs), [np.zeros(6)] * len(revs)

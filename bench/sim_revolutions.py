@@ -43,12 +43,19 @@ def scenario_path(name: str) -> Path:
     raise FileNotFoundError(f'no scenario {name!r}')
 
 
+def cache_key(name: str, seed: int = 0, t0_ns: int = 1_700_000_000_000_000_000) -> str:
+    """Key of a scenario's cached revolutions: its file's content, the seed and t0."""
+    path = scenario_path(name)
+    digest = hashlib.sha1(path.read_bytes() + json.dumps([seed, t0_ns]).encode()).hexdigest()
+    return f'{path.stem}_{digest[:12]}'
+
+
 def load_revolutions(name: str, seed: int = 0, n: int | None = None,
                      t0_ns: int = 1_700_000_000_000_000_000) -> list[SimRevolution]:
     """Revolutions 0..n-1 of a scenario (all of its duration when ``n`` is None)."""
     path = scenario_path(name)
-    key = hashlib.sha1(path.read_bytes() + json.dumps([seed, t0_ns]).encode()).hexdigest()[:12]
-    cache = Path(os.environ.get('CW_SIM_CACHE', '/tmp/cw_sim_cache')) / f'{path.stem}_{key}'
+    cache = Path(os.environ.get('CW_SIM_CACHE', '/tmp/cw_sim_cache')) / cache_key(name, seed,
+                                                                                   t0_ns)
     cache.mkdir(parents=True, exist_ok=True)
     sim = None
     out = []
