@@ -3,9 +3,13 @@ Odometry accuracy on the simulator: yaw error after a 360 deg swing and back, tr
 
 Scenes (bench/sim_revolutions.py caches the simulated revolutions)::
 
-    odometry_swing360  the backhoe_swing site, upper structure swinging +360 deg and back (40 s)
-    odometry_travel    24 m of travel at 1 m/s past posts, cones, a truck, then digging
-    backhoe_swing      the shipped scenario: dig-swing-dump cycles of 95 deg (60 s)
+    odometry_swing360_site  upper structure swinging +360 deg and back (40 s) on a site with
+                            cabins, a container, stacks and hoarding around it
+    odometry_travel_site    24 m of travel at 1 m/s on such a site, then digging
+    odometry_swing360, odometry_travel   the same on the bare sites of the shipped scenarios
+                            (a truck, posts, cones): too little vertical structure, every
+                            revolution is flagged degenerate and yaw is not observable
+    backhoe_swing           the shipped scenario: dig-swing-dump cycles of 95 deg (60 s)
 
 Targets (issue 6): |yaw error| <= 1 deg after the 360 deg swing and back; translation error
 <= 1 % of the distance travelled. Truth: the simulator's sensor pose at each revolution's
@@ -16,8 +20,9 @@ with every point on a worker, the bucket or the machine's front removed using th
 labels: the upper bound of excluding tracked movers), ``raw`` (kiss_icp.KissICP, its pose at
 the revolution's last point compared with the truth there).
 
-    .venv/bin/python bench/bench_odometry_sim.py --scene odometry_swing360 odometry_travel
-    .venv/bin/python bench/bench_odometry_sim.py --set voxel_size_m=0.5 --variants wrapper
+    .venv/bin/python bench/bench_odometry_sim.py
+    .venv/bin/python bench/bench_odometry_sim.py --scene odometry_travel_site --variants wrapper \
+        --set voxel_size_m=0.5 max_points_per_voxel=20
 """
 
 from __future__ import annotations
@@ -145,8 +150,8 @@ def run_raw(scene, revs, cfg: OdometryConfig):
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument('--scene', nargs='+', default=['odometry_swing360', 'odometry_travel',
-                                                   'backhoe_swing'])
+    ap.add_argument('--scene', nargs='+', default=['odometry_swing360_site',
+                                                   'odometry_travel_site', 'backhoe_swing'])
     ap.add_argument('--variants', nargs='+', default=['wrapper', 'exclude-labels', 'raw'],
                     choices=['wrapper', 'exclude-labels', 'raw'])
     ap.add_argument('--set', nargs='*', default=[], metavar='KEY=VALUE',
