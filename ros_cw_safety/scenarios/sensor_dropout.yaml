@@ -14,6 +14,17 @@ statics:
   - {kind: truck, id: truck, x: 0.5, y: 5.6}
   - {kind: cone, id: cone_1, x: 2.4, y: -1.7}
   - {kind: cone, id: cone_2, x: 5.6, y: -1.7}
+  # Site structure round the works (site cabins, a container, material stacks, hoarding):
+  # what a scan matcher registers against; a bare flat site leaves the swing unobservable.
+  - {kind: box, id: cabin_1, x: -12.0, y: 6.0, yaw_deg: 20.0, size_x: 6.0, size_y: 2.5, size_z: 2.6}
+  - {kind: box, id: cabin_2, x: -13.0, y: -6.0, yaw_deg: -15.0, size_x: 6.0, size_y: 2.5, size_z: 2.6}
+  - {kind: box, id: container, x: 14.0, y: 9.0, yaw_deg: 35.0, size_x: 6.0, size_y: 2.4, size_z: 2.6}
+  - {kind: box, id: stack_1, x: 12.0, y: -10.0, yaw_deg: 5.0, size_x: 3.0, size_y: 1.2, size_z: 1.0}
+  - {kind: box, id: stack_2, x: 3.0, y: 14.0, yaw_deg: 60.0, size_x: 2.0, size_y: 1.0, size_z: 1.4}
+  - {kind: box, id: hoarding_n, x: 0.0, y: 20.0, yaw_deg: 0.0, size_x: 30.0, size_y: 0.1, size_z: 2.0}
+  - {kind: box, id: hoarding_s, x: 0.0, y: -18.0, yaw_deg: 0.0, size_x: 30.0, size_y: 0.1, size_z: 2.0}
+  - {kind: box, id: hoarding_e, x: 22.0, y: 1.0, yaw_deg: 90.0, size_x: 24.0, size_y: 0.1, size_z: 2.0}
+  - {kind: box, id: hoarding_w, x: -20.0, y: 1.0, yaw_deg: 90.0, size_x: 24.0, size_y: 0.1, size_z: 2.0}
 beacons:
   receiver: {x: 0.3, y: 0.5, z: 2.7}
 dropouts:
