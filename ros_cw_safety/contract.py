@@ -172,6 +172,16 @@ ZONE_KEYS = ('name', 'category', 'alert_level', 'source', 'frame_id', 'wkt')
 
 # --- activities (DiagnosticArray; status name 'activity/<kind>/<agent_id>') ---------------
 ACTIVITY_KEYS = ('kind', 'agent_id', 'subject', 'state', 'start_ns')
+# Activity kinds (the 'kind' key; also the simulator's truth event kinds and the scorecard's)
+ACTIVITY_NEAR_MACHINE = 'alerted_near_construction_vehicle'
+ACTIVITY_IN_PIT = 'working_in_pit'
+ACTIVITY_ELEVATOR_GET_ON_OFF = 'getting_on_off_elevator'
+ACTIVITY_WAITING_ELEVATOR = 'waiting_for_elevator'  # standing still in front of an elevator door
+ACTIVITY_CALLING_ELEVATOR = 'calling_elevator'
+ACTIVITY_SITTING = 'sitting'
+ACTIVITY_DOOR = 'door'  # a door modifier opened / closed (truth event; not an agent activity)
+ACTIVITY_KINDS = (ACTIVITY_NEAR_MACHINE, ACTIVITY_IN_PIT, ACTIVITY_ELEVATOR_GET_ON_OFF,
+                  ACTIVITY_WAITING_ELEVATOR, ACTIVITY_CALLING_ELEVATOR, ACTIVITY_SITTING)
 
 # --- simulator ground truth (DiagnosticArray; status name 'truth/<object_id>') ------------
 TRUTH_KEYS = (

@@ -750,25 +750,29 @@ def _overall_level(m: Message) -> str | None:
     return str(overall.get('level') or overall.get('message') or '')
 
 
-# The simulator's activity kinds -> the geofence's (zones.framework); kinds without a partner
-# (door states are modifiers, not agent activities) are not scored.
+# Truth activity kinds -> scored kind. The simulator writes the contract's names
+# (contract.ACTIVITY_*, the geofence's); older truth files used its own names, accepted as
+# aliases. Kinds without a partner (door states are modifiers, not agent activities) are not
+# scored.
 ACTIVITY_KINDS = {
-    'near_machine': 'alerted_near_construction_vehicle',
-    'elevator_get_on': 'getting_on_off_elevator',
-    'elevator_get_off': 'getting_on_off_elevator',
-    'waiting': 'waiting_for_elevator',
-    'sitting': 'sitting',
+    c.ACTIVITY_NEAR_MACHINE: c.ACTIVITY_NEAR_MACHINE,
+    c.ACTIVITY_ELEVATOR_GET_ON_OFF: c.ACTIVITY_ELEVATOR_GET_ON_OFF,
+    c.ACTIVITY_WAITING_ELEVATOR: c.ACTIVITY_WAITING_ELEVATOR,
+    c.ACTIVITY_SITTING: c.ACTIVITY_SITTING,
+    # aliases: the simulator's names before the contract had them
+    'near_machine': c.ACTIVITY_NEAR_MACHINE,
+    'elevator_get_on': c.ACTIVITY_ELEVATOR_GET_ON_OFF,
+    'elevator_get_off': c.ACTIVITY_ELEVATOR_GET_ON_OFF,
+    'waiting': c.ACTIVITY_WAITING_ELEVATOR,
 }
 
 
 def score_activities(truth: Truth, rec: Recording, cfg: ScoreConfig) -> dict:
     """Activity events (kind + start time) against the scenario's ground-truth events."""
     gt_events = sorted(
-        ((ACTIVITY_KINDS.get(str(e.get('kind', '')), str(e.get('kind', ''))),
-          int(e.get('start_ns', e.get('stamp_ns', 0))))
-         for e in truth.events_of('activity')
-         if str(e.get('kind', '')) in ACTIVITY_KINDS or str(e.get('kind', '')) in
-         ACTIVITY_KINDS.values()), key=lambda x: x[1])
+        ((ACTIVITY_KINDS[str(e.get('kind', ''))], int(e.get('start_ns', e.get('stamp_ns', 0))))
+         for e in truth.events_of('activity') if str(e.get('kind', '')) in ACTIVITY_KINDS),
+        key=lambda x: x[1])
     scored = set(ACTIVITY_KINDS.values())
     seen: dict[tuple[str, str, int], int] = {}
     for m in rec.topic(T_ACTIVITIES):

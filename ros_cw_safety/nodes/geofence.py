@@ -59,6 +59,7 @@ from ros_cw_safety.zones.framework import (
     Modifier,
     Resource,
     door_state,
+    vehicle_zones,
 )
 from ros_cw_safety.zones.geometry import machine_pose_from_sensor, yaw_from_quaternion
 from ros_cw_safety.zones.site_file import load_site
@@ -106,7 +107,7 @@ class GeofenceNode(Node):
         self.site = load_site(path)
         self.get_logger().info(f'zones: {self.site.describe()}')
         self.engine = GeofenceEngine(self.cfg, self.site)
-        self.activities = ActivityClassifier()
+        self.activities = ActivityClassifier(vehicle_zones=vehicle_zones(self.site))
         self.resources = [Resource.from_spec(r) for r in self.site.resources]
         self.door_states = {d.name: 'unknown' for d in self.site.doors}
         st = self.cfg.staleness

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from ros_cw_safety import contract as c
 from ros_cw_safety import points as P
 from ros_cw_safety.rosenv import config_dir
 from ros_cw_safety.sim import beacons as B
@@ -349,8 +350,20 @@ class PacketCarry:
         self.last_m, self.last_refl = self.last_m[n:], self.last_refl[n:]
 
 
+# Truth "waiting for the elevator": standing still in front of an elevator door (on the hall
+# side, at most WAITING_DEPTH_M from the wall, at most WAITING_SIDE_M beyond the door's edges)
+# for at least WAITING_MIN_S -- the geofence's waiting rule (zones.framework) in site terms.
+WAITING_DEPTH_M = 2.0
+WAITING_SIDE_M = 0.7
+WAITING_MIN_S = 2.0
+
+
 class EventTracker:
-    """Derives truth events (motion-area entries, activities, doors) from revolution records."""
+    """
+    Derives truth events (motion-area entries, activities, doors) from revolution records.
+
+    Activity kinds are the contract's (``contract.ACTIVITY_*``), the geofence's names.
+    """
 
     def __init__(self, sim: Simulator) -> None:
         self.sim = sim
@@ -389,7 +402,7 @@ class EventTracker:
             if o['class'] == 'door':
                 state = 'opened' if self._door_open(oid, stamp) else 'closed'
                 if self.door_state.get(oid, 'closed') != state:
-                    out.append({'event': 'activity', 'kind': 'door', 'agent_id': oid,
+                    out.append({'event': 'activity', 'kind': c.ACTIVITY_DOOR, 'agent_id': oid,
                                 'subject': oid[:-5], 'state': state, 'start_ns': stamp,
                                 'end_ns': None})
                     self.door_state[oid] = state
@@ -403,20 +416,25 @@ class EventTracker:
                             'object_id': oid, 'worker_id': o['worker_id'], 'stamp_ns': stamp})
                 self.in_area[oid] = now
             near = now and m is not None and m['operating']
-            if near and ('near_machine', oid) not in self.open:
-                self._start('near_machine', oid, 'machine', 'alerted', stamp)
+            if near and (c.ACTIVITY_NEAR_MACHINE, oid) not in self.open:
+                self._start(c.ACTIVITY_NEAR_MACHINE, oid, 'machine', 'alerted', stamp)
             elif not near:
-                ev = self._end('near_machine', oid, stamp)
+                ev = self._end(c.ACTIVITY_NEAR_MACHINE, oid, stamp)
                 if ev:
                     out.append(ev)
-            for kind, cond in (('sitting', o['posture'] == 'sitting'),
-                               ('waiting', o['posture'] == 'standing' and not o['moving'])):
-                if cond and (kind, oid) not in self.open:
-                    self._start(kind, oid, '', kind, stamp)
-                elif not cond:
-                    ev = self._end(kind, oid, stamp)
-                    if ev:
+            door = ''
+            if o['posture'] == 'standing' and not o['moving']:
+                door = self._waiting_at(o['x_m'], o['y_m'])
+            for kind, subject in ((c.ACTIVITY_SITTING, 'seat' if o['posture'] == 'sitting'
+                                   else ''), (c.ACTIVITY_WAITING_ELEVATOR, door)):
+                ev_open = self.open.get((kind, oid))
+                if ev_open is not None and ev_open['subject'] != subject:
+                    ev = self._end(kind, oid, stamp)  # ended, or moved to another door
+                    if ev and self._long_enough(ev):
                         out.append(ev)
+                    ev_open = None
+                if subject and ev_open is None:
+                    self._start(kind, oid, subject, kind, stamp)
             if hall is not None:
                 car = self._car_of(o['x_m'], o['y_m'])
                 if oid not in self.in_car:  # first seen: arriving inside a car is no boarding
@@ -424,15 +442,36 @@ class EventTracker:
                 prev = self.in_car[oid]
                 if car != prev:
                     if car:
-                        out.append({'event': 'activity', 'kind': 'elevator_get_on',
+                        out.append({'event': 'activity', 'kind': c.ACTIVITY_ELEVATOR_GET_ON_OFF,
                                     'agent_id': oid, 'subject': car, 'state': 'on',
                                     'start_ns': stamp, 'end_ns': stamp})
                     if prev:
-                        out.append({'event': 'activity', 'kind': 'elevator_get_off',
+                        out.append({'event': 'activity', 'kind': c.ACTIVITY_ELEVATOR_GET_ON_OFF,
                                     'agent_id': oid, 'subject': prev, 'state': 'off',
                                     'start_ns': stamp, 'end_ns': stamp})
                     self.in_car[oid] = car
         return out
+
+    @staticmethod
+    def _long_enough(ev: dict) -> bool:
+        if ev['kind'] != c.ACTIVITY_WAITING_ELEVATOR:
+            return True
+        return (ev['end_ns'] - ev['start_ns']) * 1e-9 >= WAITING_MIN_S
+
+    def _waiting_at(self, x: float, y: float) -> str:
+        """The elevator whose door (x, y) stands in front of, or ''."""
+        from ros_cw_safety.sim.scenario import elevator_frame
+        hall = self.sim.scenario.hall
+        if hall is None:
+            return ''
+        for e in self.sim.scenario.elevators:
+            centre, n, along = elevator_frame(hall, e)
+            d = np.array([x, y]) - centre
+            depth = -float(d @ n)  # into the hall from the wall
+            side = abs(float(d @ along))
+            if 0.0 <= depth <= WAITING_DEPTH_M and side <= e.width / 2 + WAITING_SIDE_M:
+                return e.id
+        return ''
 
     def _door_open(self, door_id: str, stamp: int) -> bool:
         from ros_cw_safety.sim.scene import door_open_fraction
@@ -455,7 +494,7 @@ class EventTracker:
         out = []
         for key in list(self.open):
             ev = self._end(*key, stamp)
-            if ev:
+            if ev and self._long_enough(ev):
                 out.append(ev)
         return out
 

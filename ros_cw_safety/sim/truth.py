@@ -37,8 +37,8 @@ Revolution record (state at the revolution's first firing)::
          "visible": bool,          # at least sensor.min_points_visible returns this revolution
          "n_points": int}]}        # strongest returns on the object this revolution
 
-Event records (instant events when they happen; activities with a duration — near_machine,
-sitting, waiting — once they end, with ``start_ns`` and ``end_ns``)::
+Event records (instant events when they happen; activities with a duration — near the
+machine, sitting, waiting — once they end, with ``start_ns`` and ``end_ns``)::
 
     {"event": "sim_start", "stamp_ns", "t0_ns", "scenario", "seed", "rpm", "return_mode",
      "revolution_s", "workers": [{"object_id", "worker_id", "beacon"}]}
@@ -46,9 +46,12 @@ sitting, waiting — once they end, with ``start_ns`` and ``end_ns``)::
     {"event": "motion_area_entry", "object_id", "worker_id", "stamp_ns"}   # worker crosses in
     {"event": "motion_area_exit", "object_id", "worker_id", "stamp_ns"}
     {"event": "activity", "kind", "agent_id", "subject", "state", "start_ns", "end_ns"}
-        kinds: near_machine (worker inside the motion area while the machine operates; subject
-        'machine'), elevator_get_on / elevator_get_off (subject: elevator id),
-        door (agent_id: '<elevator>_door', state opened | closed), sitting, waiting.
+        kinds (contract.ACTIVITY_*, the geofence's names): alerted_near_construction_vehicle
+        (worker inside the motion area while the machine operates; subject 'machine'),
+        getting_on_off_elevator (entering / leaving a car; subject: elevator id, state on |
+        off), door (agent_id: '<elevator>_door', state opened | closed), sitting,
+        waiting_for_elevator (standing still >= 2 s in front of an elevator door; subject:
+        elevator id). Older truth files: near_machine, elevator_get_on / _off, waiting.
     {"event": "sim_end", "stamp_ns", "revolutions"}
 
 Events are derived from the truth sampled once per revolution (10 Hz at 600 rpm), so their

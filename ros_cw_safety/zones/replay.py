@@ -8,6 +8,12 @@ same upstream output without rerunning the graph. Input staleness is not replaye
 overall level is the agents' (fault latency is only measured live)::
 
     python -m ros_cw_safety.zones.replay eval_out/backhoe_swing [--set alert.hysteresis_m=0.5]
+
+The recording holds no point cloud, so the zones file's door modifiers take their opened /
+closed state from the truth's door events (the live node reads it from the points on the door
+leaf). ``--retruth`` re-derives the truth's activity events from its revolution records with
+the current simulator rules (sim.simulator.EventTracker), for truth files written by an older
+simulator.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from ros_cw_safety.evaluation import scorecard as sc
 from ros_cw_safety.rosenv import config_dir
 from ros_cw_safety.zones.alerts import GeofenceEngine
 from ros_cw_safety.zones.config import GeofenceConfig
-from ros_cw_safety.zones.framework import ActivityClassifier, Modifier, Resource
+from ros_cw_safety.zones.framework import ActivityClassifier, Modifier, Resource, vehicle_zones
 from ros_cw_safety.zones.geometry import machine_pose_from_sensor
 from ros_cw_safety.zones.site_file import load_site
 from ros_cw_safety.zones.track_input import parse_tracks
@@ -50,12 +56,41 @@ def _config(params: dict[str, Any]) -> GeofenceConfig:
     return build(GeofenceConfig, params)
 
 
-def replay(rec: sc.Recording, cfg: GeofenceConfig) -> sc.Recording:
-    """A copy of ``rec`` whose alerts and activities come from the engine run on its tracks."""
+def door_timeline(truth: sc.Truth) -> list[tuple[int, str, str]]:
+    """(stamp_ns, door name, opened | closed) from the truth's door events, by time."""
+    return sorted((int(e['start_ns']), str(e['agent_id']), str(e['state']))
+                  for e in truth.events_of('activity') if e.get('kind') == c.ACTIVITY_DOOR)
+
+
+def retruth(truth: sc.Truth) -> sc.Truth:
+    """``truth`` with its activity events re-derived by the current simulator's rules."""
+    from ros_cw_safety.sim.scenario import load_scenario
+    from ros_cw_safety.sim.simulator import EventTracker, Simulator
+
+    start = next(e for e in truth.events if e.get('event') == 'sim_start')
+    sim = Simulator(load_scenario(start['scenario']), int(start['seed']), int(start['t0_ns']))
+    tracker = EventTracker(sim)
+    acts: list[dict] = []
+    for rev in truth.revolutions:
+        acts += [e for e in tracker.update(rev) if e.get('event') == 'activity']
+    if truth.revolutions:
+        acts += tracker.finish(int(truth.revolutions[-1]['stamp_ns']))
+    others = [e for e in truth.events if e.get('event') != 'activity']
+    return sc.Truth(truth.revolutions, others + acts)
+
+
+def replay(rec: sc.Recording, cfg: GeofenceConfig,
+           doors: list[tuple[int, str, str]] | None = None) -> sc.Recording:
+    """
+    A copy of ``rec`` whose alerts and activities come from the engine run on its tracks.
+
+    ``doors``: the door modifiers' state changes (:func:`door_timeline`); without them every
+    door's state is unknown (no getting on / off, no waiting by a closed door).
+    """
     path = Path(cfg.zones_file)
     site = load_site(path if path.is_absolute() else config_dir() / path)
     engine = GeofenceEngine(cfg, site)
-    acts = ActivityClassifier()
+    acts = ActivityClassifier(vehicle_zones=vehicle_zones(site))
     resources = [Resource.from_spec(r) for r in site.resources]
     msgs = sorted([(m.recv_ns, 0, m) for m in rec.topic(sc.T_ODOM)]
                   + [(m.recv_ns, 1, m) for m in rec.topic(sc.T_TRACKS)], key=lambda x: x[:2])
@@ -63,6 +98,8 @@ def replay(rec: sc.Recording, cfg: GeofenceConfig) -> sc.Recording:
     out.messages[sc.T_ALERTS], out.messages[sc.T_ACTIVITIES] = [], []
     odom = None
     last = 0
+    door_state = {d.name: 'unknown' for d in site.doors}
+    door_events = list(doors or [])
     for recv, kind, m in msgs:
         if kind == 0:
             if m.items:
@@ -84,7 +121,12 @@ def replay(rec: sc.Recording, cfg: GeofenceConfig) -> sc.Recording:
                    'level': a.level, 'zone': a.zone, 'x_m': a.agent.x_m, 'y_m': a.agent.y_m}
                   for a in step.alerts]
         out.add(sc.T_ALERTS, m.stamp_ns, recv, items)
+        while door_events and door_events[0][0] <= m.stamp_ns:
+            _, name, state = door_events.pop(0)
+            if name in door_state:
+                door_state[name] = state
         mods = [Modifier('machine', 'machine', step.machine_state)]
+        mods += [Modifier(d.name, d.kind, door_state[d.name], d.area) for d in site.doors]
         levels = {a.agent.track_id: (a.level, a.zone, a.zone_category) for a in step.alerts}
         found = acts.update(step.stamp_ns, [a.agent for a in step.alerts if not a.lost], levels,
                             mods, resources)
@@ -100,10 +142,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('out', help='an eval output folder (recording.jsonl, truth.jsonl)')
     ap.add_argument('--set', action='append', default=[], metavar='SECTION.FIELD=VALUE')
+    ap.add_argument('--retruth', action='store_true',
+                    help="re-derive the truth's activity events with the current simulator")
     args = ap.parse_args(argv)
     d = Path(args.out)
     rec = sc.Recording.load(d / 'recording.jsonl')
     truth = sc.load_truth(d / 'truth.jsonl')
+    if args.retruth:
+        truth = retruth(truth)
     params = json.loads(json.dumps(rec.meta.get('parameters', {}).get('geofence', {})))
     for s in args.set:
         key, _, val = s.partition('=')
@@ -112,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         for sec in sections:
             node = node.setdefault(sec, {})
         node[name] = json.loads(val) if val[:1] in '-0123456789tf[' else val
-    report = sc.score(truth, replay(rec, _config(params)))
+    report = sc.score(truth, replay(rec, _config(params), door_timeline(truth)))
     keys = ('recall', 'precision', 'latency_p95_s', 'false_danger_per_10min', 'entries',
             'danger_events', 'false_danger_events')
     alerts = {k: report['alerts'].get(k) for k in keys}

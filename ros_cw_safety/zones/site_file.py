@@ -5,6 +5,8 @@ The zones YAML: configured fences, resources and state-changing modifiers of one
 
     version: 1
     frame_id: odom              # default frame of every polygon: odom | base_link
+    sensor_pose_in_plan:        # optional: where the sensor is installed in the site plan
+      {x: 0.3, y: 0.3, yaw_deg: 45.0}   # m, m, deg (counter-clockwise from the plan's x axis)
     derived:
       motion_area: true         # semi_outdoor fence swept by bucket, arm and upper structure
       pit: true                 # semi_underground fences from ground below the site level
@@ -26,6 +28,13 @@ The zones YAML: configured fences, resources and state-changing modifiers of one
         z_min_m: -0.5           # height band of the door leaf, odom
         z_max_m: 1.0
         closed_min_points: 15   # at least this many points in the band: closed
+
+With ``sensor_pose_in_plan`` every odom-frame polygon and position of the file (zones,
+resources, door modifiers) is given in the site plan's coordinates (e.g. the hall drawing, its
+corner at the origin) and moved into odom at load: odom is the sensor's pose at the first
+revolution, so a plan point p is ``R(-yaw) (p - (x, y))`` in odom. Heights (a door's z band)
+stay relative to the sensor. base_link zones swing with the machine and are not moved. Without
+the key, plan == odom.
 
 The machine and its bucket are modifiers too; they come from odometry and the bucket track.
 A file is refused (ZonesFileError naming the item) for an open, self-intersecting or
@@ -52,13 +61,16 @@ from ros_cw_safety.contract import (
 )
 from ros_cw_safety.zones.errors import ZonesFileError
 from ros_cw_safety.zones.geometry import ZONE_FRAMES, Zone
+from shapely import affinity
 from shapely.geometry import Point, Polygon
 from shapely.validation import explain_validity
 
 ZONE_ALERT_LEVELS = (ALERT_CLEAR, ALERT_CAUTION, ALERT_DANGER)
 MODIFIER_KINDS = ('elevator_door',)
 _NAME_RE = re.compile(r'^[A-Za-z0-9_\-]+$')
-_TOP_KEYS = {'version', 'frame_id', 'derived', 'zones', 'resources', 'modifiers'}
+_TOP_KEYS = {'version', 'frame_id', 'derived', 'zones', 'resources', 'modifiers',
+             'sensor_pose_in_plan'}
+_POSE_KEYS = {'x', 'y', 'yaw_deg'}
 _ZONE_KEYS = {'name', 'category', 'alert_level', 'frame_id', 'polygon'}
 _RESOURCE_KEYS = {'name', 'kind', 'frame_id', 'polygon', 'position', 'radius_m'}
 _MODIFIER_KEYS = {'name', 'kind', 'frame_id', 'polygon', 'z_min_m', 'z_max_m',
@@ -99,6 +111,8 @@ class SiteModel:
     derive_motion_area: bool
     derive_pit: bool
     origin: str = '<zones>'
+    sensor_pose_in_plan: tuple[float, float, float] | None = None  # x m, y m, yaw deg
+
 
     def describe(self) -> str:
         """One line for the start-up log."""
@@ -106,7 +120,10 @@ class SiteModel:
                                    ('pit', self.derive_pit)) if on]
         return (f'{len(self.zones)} configured zone(s) [{", ".join(z.name for z in self.zones)}],'
                 f' derived [{", ".join(derived) or "none"}], {len(self.resources)} resource(s),'
-                f' {len(self.doors)} door modifier(s) from {self.origin}')
+                f' {len(self.doors)} door modifier(s) from {self.origin}'
+                + ('' if self.sensor_pose_in_plan is None else
+                   ' (plan coordinates; sensor at x {:.2f} y {:.2f} yaw {:.1f} deg)'.format(
+                       *self.sensor_pose_in_plan)))
 
 
 def _fail(origin: str, where: str, what: str) -> ZonesFileError:
@@ -170,6 +187,34 @@ def _items(origin: str, doc: Mapping[str, Any], key: str) -> list[Mapping[str, A
     return raw
 
 
+def _pose(origin: str, doc: Mapping[str, Any]) -> tuple[float, float, float] | None:
+    raw = doc.get('sensor_pose_in_plan')
+    if raw is None:
+        return None
+    where = 'sensor_pose_in_plan'
+    if not isinstance(raw, dict):
+        raise _fail(origin, where, f'must be a mapping {{x, y, yaw_deg}}, got {raw!r}')
+    _check_keys(origin, where, raw, _POSE_KEYS)
+    out = []
+    for k in ('x', 'y', 'yaw_deg'):
+        if k not in raw:
+            raise _fail(origin, f'{where}.{k}', 'missing (give x, y in m and yaw_deg)')
+        v = raw[k]
+        if (not isinstance(v, (int, float)) or isinstance(v, bool)
+                or not math.isfinite(v)):
+            raise _fail(origin, f'{where}.{k}', f'must be a finite number, got {v!r}')
+        out.append(float(v))
+    return out[0], out[1], out[2]
+
+
+def plan_to_odom(geom: Any, pose: tuple[float, float, float] | None) -> Any:
+    """A plan-coordinate shapely geometry in odom, for a sensor at ``pose`` (x, y, yaw_deg)."""
+    if pose is None:
+        return geom
+    x, y, yaw_deg = pose
+    return affinity.rotate(affinity.translate(geom, -x, -y), -yaw_deg, origin=(0.0, 0.0))
+
+
 def parse_site(doc: Any, origin: str = '<zones>') -> SiteModel:
     """Validate a parsed zones YAML document; raises ZonesFileError naming the bad item."""
     if not isinstance(doc, dict):
@@ -184,6 +229,7 @@ def parse_site(doc: Any, origin: str = '<zones>') -> SiteModel:
     if default_frame not in ZONE_FRAMES:
         raise _fail(origin, 'frame_id', f'{default_frame!r} is not supported (use '
                     f'{" or ".join(ZONE_FRAMES)})')
+    pose = _pose(origin, doc)
     derived = doc.get('derived') or {}
     if not isinstance(derived, dict):
         raise _fail(origin, 'derived', 'must be a mapping')
@@ -208,8 +254,11 @@ def parse_site(doc: Any, origin: str = '<zones>') -> SiteModel:
                         f'{", ".join(ZONE_ALERT_LEVELS)}, got {level!r}')
         if 'polygon' not in item:
             raise _fail(origin, where, 'no polygon')
-        zones.append(Zone(name, category, level, _ring(origin, where, item['polygon']),
-                          frame_id=_frame(origin, where, item, default_frame)))
+        frame = _frame(origin, where, item, default_frame)
+        ring = _ring(origin, where, item['polygon'])
+        zones.append(Zone(name, category, level,
+                          plan_to_odom(ring, pose) if frame == FRAME_ODOM else ring,
+                          frame_id=frame))
     resources = []
     for i, item in enumerate(_items(origin, doc, 'resources')):
         where = f'resources[{i}]'
@@ -234,7 +283,7 @@ def parse_site(doc: Any, origin: str = '<zones>') -> SiteModel:
             if not isinstance(radius, (int, float)) or not radius > 0.0:
                 raise _fail(origin, where, f'radius_m must be > 0, got {radius!r}')
             area = Point(float(pos[0]), float(pos[1])).buffer(float(radius), quad_segs=8)
-        resources.append(ResourceSpec(name, kind, area))
+        resources.append(ResourceSpec(name, kind, plan_to_odom(area, pose)))
     doors = []
     for i, item in enumerate(_items(origin, doc, 'modifiers')):
         where = f'modifiers[{i}]'
@@ -257,11 +306,12 @@ def parse_site(doc: Any, origin: str = '<zones>') -> SiteModel:
             raise _fail(origin, where, f'need numbers z_min_m < z_max_m, got {z_min!r}, {z_max!r}')
         if not isinstance(n_min, int) or n_min < 1:
             raise _fail(origin, where, f'closed_min_points must be an integer >= 1, got {n_min!r}')
-        doors.append(DoorSpec(name, kind, _ring(origin, where, item['polygon']), float(z_min),
+        doors.append(DoorSpec(name, kind, plan_to_odom(_ring(origin, where, item['polygon']),
+                                                       pose), float(z_min),
                               float(z_max), n_min))
     model = SiteModel(tuple(zones), tuple(resources), tuple(doors),
                       bool(derived.get('motion_area', True)), bool(derived.get('pit', False)),
-                      origin)
+                      origin, pose)
     if not model.zones and not model.derive_motion_area and not model.derive_pit:
         raise _fail(origin, 'zones', 'the zone set is empty (no configured zones and no derived '
                     'motion_area or pit): the geofence would never alert')

@@ -308,3 +308,26 @@ def test_odometry_is_scored_against_the_true_sensor_pose_in_odom() -> None:
     assert rep['position_error_m_max'] == pytest.approx(0.0, abs=1e-9)
     rep = sc.score(truth, perfect_recording(truth, odom_yaw_error=math.radians(2.0)))['odometry']
     assert rep['yaw_error_deg_median'] == pytest.approx(2.0)
+
+
+def test_activity_truth_kinds_are_the_contracts_and_old_names_still_score() -> None:
+    from ros_cw_safety import contract as c
+
+    def rec_of(kinds: list[tuple[str, int]]) -> sc.Recording:
+        rec = sc.Recording({}, ['geofence'])
+        for k, (kind, start) in enumerate(kinds):
+            rec.add(sc.T_ACTIVITIES, start, start, [{'name': f'activity/{kind}/{k}',
+                                                     'kind': kind, 'agent_id': k,
+                                                     'start_ns': start}])
+        return rec
+
+    pred = rec_of([(c.ACTIVITY_WAITING_ELEVATOR, 10 ** 9), (c.ACTIVITY_ELEVATOR_GET_ON_OFF,
+                                                            5 * 10 ** 9)])
+    for waiting, boarding in ((c.ACTIVITY_WAITING_ELEVATOR, c.ACTIVITY_ELEVATOR_GET_ON_OFF),
+                              ('waiting', 'elevator_get_on')):  # a truth file of an older sim
+        truth = sc.Truth([], [
+            {'event': 'activity', 'kind': waiting, 'start_ns': 10 ** 9},
+            {'event': 'activity', 'kind': boarding, 'start_ns': 5 * 10 ** 9},
+            {'event': 'activity', 'kind': c.ACTIVITY_DOOR, 'start_ns': 4 * 10 ** 9}])
+        out = sc.score_activities(truth, pred, sc.ScoreConfig())
+        assert (out['precision'], out['recall'], out['gt_events']) == (1.0, 1.0, 2)

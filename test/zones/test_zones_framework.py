@@ -55,13 +55,43 @@ def test_activities_of_the_elevator_hall_and_the_site() -> None:
     out = []
     for k in range(1, 30):
         out = cls.update(k * REV, waiting, {}, [closed, machine], [])
-        if k == 1:
-            ended = {(a.kind, a.agent_id) for a in out if a.state == 'ended'}
-            assert ('alerted_near_construction_vehicle', 4) in ended
+        ended = {(a.kind, a.agent_id) for a in out if a.state == 'ended'}
+        # unseen activities are held for hold_s (1 s), then end
+        assert (('alerted_near_construction_vehicle', 4) in ended) == (k == 10)
+        waits = [a for a in out if a.kind == 'waiting_for_elevator']
+        assert bool(waits) == (k >= 21)  # reported after waiting_min_s (2 s) of stopping there
     active = [a for a in out if a.state == 'active']
     assert [(a.kind, a.subject) for a in active] == [('waiting_for_elevator', 'elevator_1_door')]
-    assert active[0].start_ns == 21 * REV  # after waiting_min_s (2 s) of stopping there
+    assert active[0].start_ns == 1 * REV  # ... and starts when the agent stopped there
     assert active[0].key == 'activity/waiting_for_elevator/1'
+
+
+def test_near_vehicle_only_in_the_machines_zones_and_on_danger() -> None:
+    cls = ActivityClassifier(vehicle_zones=frozenset({'motion_area'}))
+    agents = [Agent(1, 0.0, 0.0), Agent(2, 5.0, 0.0), Agent(3, 9.0, 0.0)]
+    levels = {1: ('DANGER', 'motion_area', 'semi_outdoor'),
+              2: ('CAUTION', 'elevator_1_fence', 'semi_outdoor'),  # a hall's door fence
+              3: ('CAUTION', 'motion_area', 'semi_outdoor')}  # stopped machine / margin
+    acts = cls.update(0, agents, levels, [Modifier('machine', 'machine', 'operated')], [])
+    assert {(a.kind, a.agent_id) for a in acts} == {('alerted_near_construction_vehicle', 1)}
+
+
+def test_getting_on_off_needs_motion_and_waiting_areas_define_waiting() -> None:
+    cls = ActivityClassifier()
+    opened = Modifier('elevator_1_door', 'elevator_door', 'opened', DOOR)
+    area = Resource('elevator_1_waiting', 'waiting_area', box(1.0, 6.0, 2.8, 7.85))
+    # standing still in the car behind an open door is not getting on or off
+    acts = cls.update(0, [Agent(1, 1.9, 8.6, status='stopping'), Agent(2, 1.9, 7.7)],
+                      {}, [opened], [area])
+    assert {(a.kind, a.agent_id) for a in acts} == {('getting_on_off_elevator', 2)}
+    # inside the car with the door closed: no waiting (the waiting area is the hall side)
+    cls = ActivityClassifier()
+    closed = Modifier('elevator_1_door', 'elevator_door', 'closed', DOOR)
+    for k in range(30):
+        acts = cls.update(k * REV, [Agent(1, 1.9, 8.6, status='stopping'),
+                                    Agent(2, 1.9, 6.5, status='stopping')], {}, [closed], [area])
+    assert {(a.kind, a.agent_id, a.subject) for a in acts} == {
+        ('waiting_for_elevator', 2, 'elevator_1_waiting')}
 
 
 def test_zones_core_never_imports_rclpy() -> None:
