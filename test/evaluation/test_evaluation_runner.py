@@ -114,7 +114,12 @@ def test_scenario_parameters_follow_the_mounting() -> None:
     swing = runner.scenario_parameters('backhoe_swing')
     assert swing['extraction']['machine']['on_machine'] is True
     assert swing['extraction']['background']['mode'] == 'odometry'
-    assert swing['geofence']['machine']['sensor_offset_x_m'] == pytest.approx(0.6)
+    # the cab roof's front-left corner (scenario sensor x 0.8, y 0.9 in the upper structure)
+    assert swing['geofence']['machine']['sensor_offset_x_m'] == pytest.approx(0.8)
+    assert swing['geofence']['machine']['sensor_offset_y_m'] == pytest.approx(0.9)
+    # the hall's own zones file (it declares where the sensor stands in the hall plan)
+    hall = runner.scenario_parameters('elevator_hall')
+    assert hall['geofence'] == {'zones_file': 'zones_elevator_hall.yaml'}
 
 
 def test_the_bringup_file_wins_over_scenario_parameters(tmp_path) -> None:
