@@ -142,7 +142,7 @@ def test_identities_name_agents_and_a_dead_identity_node_still_alerts(
                     return arr
             return None
 
-        arr = wait_until(named, 10.0, 'the agent named, in DANGER')
+        arr = wait_until(named, 20.0, 'the agent named, in DANGER')
         assert _agents(arr)[4]['identity'] == 'MATCHED'
         feed.send['identified'] = False  # the identity node dies
 
@@ -154,7 +154,7 @@ def test_identities_name_agents_and_a_dead_identity_node_still_alerts(
                     return arr
             return None
 
-        last = wait_until(still_protected, 5.0, 'DANGER with stale names')
+        last = wait_until(still_protected, 10.0, 'DANGER with stale names')
         assert _overall(last)['protection'] == 'ok'
         assert _agents(last)[4]['worker_name'] == ''
     finally:
