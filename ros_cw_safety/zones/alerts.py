@@ -271,6 +271,10 @@ class GeofenceEngine:
         self.bucket: Bucket | None = None
         self._agents: dict[int, _AgentState] = {}
         self._pit_changed = False
+        # track id -> [appeared inside the motion area, last seen ns, judged a machine part]
+        self._births: dict[int, list] = {}
+        self._prev_pose: tuple[int, MachinePose] | None = None
+        self.swing_rates_rad_s: list[float] = []  # signed: odometry, bucket
 
     # --- zones ---------------------------------------------------------------------------
     @property
@@ -312,9 +316,12 @@ class GeofenceEngine:
         if bucket is not None and (stamp_ns - bucket.last_seen_ns) * 1e-9 > \
                 cfg.machine.bucket_stale_s:
             bucket = None
-        if bucket is not None and pose is not None and math.hypot(
-                bucket.x_m - pose.x_m, bucket.y_m - pose.y_m) < cfg.machine.min_reach_m:
-            bucket = None
+        if bucket is not None and pose is not None:
+            r_bucket = math.hypot(bucket.x_m - pose.x_m, bucket.y_m - pose.y_m)
+            if r_bucket < cfg.machine.min_reach_m or r_bucket > (
+                    cfg.machine.max_reach_m + cfg.machine.bucket_reach_tolerance_m):
+                bucket = None  # self-returns, or a worker beyond the reach classed as bucket
+        self._update_swing_rate(stamp_ns, pose, bucket)
         self.bucket = bucket
         moved = pose is not None and (self.pose is None or pose != self.pose)
         self.pose = pose
@@ -333,11 +340,14 @@ class GeofenceEngine:
         operated = out.machine_state == MACHINE_OPERATED
         zones = [z for z in self.zones() if z.source != SOURCE_MOTION_AREA]
         present = set()
+        self._note_births(stamp_ns, agents)
         for agent in agents:
             if cfg.alert.require_confirmed and not agent.confirmed:
                 continue
             if agent.height_m > cfg.alert.max_person_height_m:
                 continue  # taller than a person: part of the machine or a vehicle
+            if self.is_machine_part(agent):
+                continue  # appeared on the machine and moves with it
             present.add(agent.track_id)
             enter = self._classify(agent, bucket, zones, operated, widen=False)
             hold = self._classify(agent, bucket, zones, operated, widen=True)
@@ -372,6 +382,109 @@ class GeofenceEngine:
         for st in self._agents.values():
             self._end_danger(st, stamp_ns, out)
         return out.transgressions
+
+    # --- machine parts seen as workers --------------------------------------------------
+    def _update_swing_rate(self, stamp_ns: int, pose: MachinePose | None,
+                           bucket: Bucket | None) -> None:
+        """Signed swing rates (rad/s): from odometry, and the bucket's turn about the centre."""
+        self.swing_rates_rad_s = []
+        if pose is not None and self._prev_pose is not None:
+            t0, p0 = self._prev_pose
+            dt = (stamp_ns - t0) * 1e-9
+            if dt > 1e-3:
+                self.swing_rates_rad_s.append(
+                    math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau) / dt)
+        if pose is not None and bucket is not None:
+            rx, ry = bucket.x_m - pose.x_m, bucket.y_m - pose.y_m
+            r2 = rx * rx + ry * ry
+            if r2 > 1e-6:
+                self.swing_rates_rad_s.append((rx * bucket.vy_mps - ry * bucket.vx_mps) / r2)
+        if pose is not None:
+            self._prev_pose = (stamp_ns, pose)
+
+    def _note_births(self, stamp_ns: int, agents: list[Agent]) -> None:
+        """Remember where each worker track was first seen: inside the motion area or not."""
+        area = self.motion_area
+        hold_ns = int(self.cfg.alert.lost_hold_s * 1e9)
+        for agent in agents:
+            inside = (area is not None and not area.is_empty
+                      and area.distance(Point(agent.x_m, agent.y_m)) <= 0.0)
+            first = self._births.get(agent.track_id)
+            if first is None:
+                self._births[agent.track_id] = [inside, stamp_ns, False]
+            else:
+                first[1] = stamp_ns
+                if not inside:  # out of the area: from now on it is a track from outside
+                    first[0] = first[2] = False
+        for tid in [t for t, (_, last, _) in self._births.items() if stamp_ns - last > hold_ns]:
+            del self._births[tid]
+
+    @property
+    def sensor_on_machine(self) -> bool:
+        """The sensor sits on the upper structure (its odometry heading is the swing)."""
+        m = self.cfg.machine
+        return (abs(m.sensor_offset_x_m) <= m.body_length_m / 2.0
+                and abs(m.sensor_offset_y_m) <= m.body_width_m / 2.0)
+
+    def is_machine_part(self, agent: Agent) -> bool:
+        """
+        True for a worker track that is a part of the machine (boom, arm, bucket, cab).
+
+        Only a track that appeared inside the motion area qualifies: a person entering comes
+        from outside, and such a track is never filtered, so no real entry is delayed. It is a
+        machine part when it lies within half the body width (plus ``machine_part_margin_m``)
+        of the swing centre, under the upper structure at any heading; or when it lies on the
+        upper structure outline or the boom/arm strip out to the reach (around the odometry
+        heading of a machine-mounted sensor or the swing centre -> bucket line, plus the
+        margin) and moves with the swing (velocity within ``machine_part_rigid_mps`` plus half
+        the swing speed of omega x r at its position): a person standing there while the
+        machine swings does not move with it. Both need motion of at least
+        ``machine_part_min_speed_mps`` (the track's speed in the core disc, the swing's at the
+        track otherwise): without it a part and a person standing still look the same, and the
+        person is kept. Once judged a machine part, a track stays one
+        until it is seen outside the motion area (a person does not step out of the machine).
+        """
+        a = self.cfg.alert
+        pose = self.pose
+        if not a.machine_part_filter or pose is None:
+            return False
+        born = self._births.get(agent.track_id)
+        if born is None or not born[0]:
+            return False
+        if born[2]:
+            return True  # once a machine part, one until it is seen outside the motion area
+        born[2] = self._on_machine_moving_with_it(agent)
+        return born[2]
+
+    def _on_machine_moving_with_it(self, agent: Agent) -> bool:
+        a, m = self.cfg.alert, self.cfg.machine
+        pose = self.pose
+        g = a.machine_part_margin_m
+        rx, ry = agent.x_m - pose.x_m, agent.y_m - pose.y_m
+        moving = math.hypot(agent.vx_mps, agent.vy_mps) >= a.machine_part_min_speed_mps
+        if math.hypot(rx, ry) <= m.body_width_m / 2.0 + g:
+            return moving  # carried round by the turning upper structure
+        headings = [pose.yaw_rad] if self.sensor_on_machine else []
+        if self.bucket is not None:
+            headings.append(math.atan2(self.bucket.y_m - pose.y_m, self.bucket.x_m - pose.x_m))
+        reach = self.swept.reach_m if self.swept is not None else m.max_reach_m
+        on_machine = False
+        for heading in headings:
+            c, s = math.cos(heading), math.sin(heading)
+            lx, ly = c * rx + s * ry, -s * rx + c * ry
+            on_body = abs(lx) <= m.body_length_m / 2.0 + g and abs(ly) <= m.body_width_m / 2.0 + g
+            on_arm = -g <= lx <= reach + g and abs(ly) <= m.arm_width_m / 2.0 + g
+            on_machine |= on_body or on_arm
+        if not on_machine:
+            return False
+        for w in self.swing_rates_rad_s:
+            v_rigid = abs(w) * math.hypot(rx, ry)
+            if v_rigid < a.machine_part_min_speed_mps:
+                continue  # no swing: a part and a person standing still look the same
+            if math.hypot(agent.vx_mps + w * ry, agent.vy_mps - w * rx) <= \
+                    a.machine_part_rigid_mps + 0.5 * v_rigid:
+                return True
+        return False
 
     # --- internals -----------------------------------------------------------------------
     def _classify(self, agent: Agent, bucket: Bucket | None, zones: list[Zone],

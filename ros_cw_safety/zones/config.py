@@ -44,6 +44,11 @@ class MachineConfig:
     min_reach_m: float = field(default=2.0, metadata=meta(
         'A bucket track closer than this to the swing centre is ignored (sensor self-returns).',
         min=0.0, max=10.0))
+    bucket_reach_tolerance_m: float = field(default=0.5, metadata=meta(
+        'A bucket track farther than max_reach_m plus this from the swing centre is ignored: '
+        'it is no bucket (a worker beyond the reach classed as bucket for a few revolutions '
+        'would stretch the arm, and the motion area with it, out to him).',
+        min=0.0, max=10.0))
     bucket_stale_s: float = field(default=1.0, metadata=meta(
         'A bucket track not seen for this long no longer gives the reach.', min=0.05, max=30.0))
     operating_swing_rate_rad_s: float = field(default=0.05, metadata=meta(
@@ -79,6 +84,10 @@ class MotionAreaConfig:
     swing_circle: bool = field(default=True, metadata=meta(
         'Add the full swing circle at the recent reach: a slewing machine can turn to any side '
         'at any time, so the swept sector alone is not safe.'))
+    swing_circle_full_reach: bool = field(default=True, metadata=meta(
+        'The swing circle at machine.max_reach_m (the arm can be stretched out at any moment) '
+        'instead of the largest bucket reach seen recently; with the recent reach a worker '
+        'walking in was alerted up to 3 s late on backhoe_swing (the bucket was held at 3.5 m).'))
     simplify_m: float = field(default=0.05, metadata=meta(
         'Tolerance of the published fence polygon.', min=0.0, max=1.0))
 
@@ -116,6 +125,22 @@ class AlertConfig:
         'A track taller than this is no person (the boom or bucket seen as a worker for a few '
         'revolutions, a truck side): it is not an agent. Workers measure 0.4-2.05 m in the '
         'simulator runs.', min=1.0, max=5.0))
+    machine_part_filter: bool = field(default=True, metadata=meta(
+        'A worker track that appeared inside the motion area (it did not walk in from outside) '
+        'on the machine itself (upper structure outline or boom/arm strip, around the arm '
+        'heading) and moving rigidly with the swing is a machine part, not an agent. Real '
+        'entries come from outside and are never filtered.'))
+    machine_part_margin_m: float = field(default=0.5, metadata=meta(
+        'Margin around the body outline and the arm strip for the machine-part filter.',
+        min=0.0, max=3.0))
+    machine_part_rigid_mps: float = field(default=0.6, metadata=meta(
+        'Largest difference between the track velocity and the swing velocity (omega x r) '
+        'at its position for the track to count as moving with the machine.',
+        min=0.0, max=5.0))
+    machine_part_min_speed_mps: float = field(default=0.3, metadata=meta(
+        'The machine-part filter needs this much motion (the swing speed at the track, or the '
+        "track's own speed next to the swing centre); a still track is kept as a person.",
+        min=0.0, max=5.0))
     bucket_danger_when_stopped: bool = field(default=False, metadata=meta(
         'DANGER near the bucket even while the machine is stopped.'))
 

@@ -227,7 +227,8 @@ class SweptArea:
         if self._closed_union is not None:
             parts.append(self._closed_union)
         if self.cfg.swing_circle:
-            radius = self.reach_m + self.cfg.margin_m
+            reach = self.machine.max_reach_m if self.cfg.swing_circle_full_reach else self.reach_m
+            radius = reach + self.cfg.margin_m
             parts.append(shapely.Polygon(_circle(pose.x_m, pose.y_m, radius, 32)))
         swept = shapely.union_all(parts)
         if self.cfg.simplify_m > 0.0:

@@ -73,7 +73,7 @@ def test_swept_area_forgets_poses_older_than_the_history() -> None:
 
 
 def test_swing_circle_uses_the_recent_reach_or_max_reach_without_bucket() -> None:
-    cfg = MotionAreaConfig(swing_circle=True, margin_m=0.0)
+    cfg = MotionAreaConfig(swing_circle=True, margin_m=0.0, swing_circle_full_reach=False)
     area = SweptArea(MACHINE, cfg)
     pose = MachinePose(2.0, 1.0, 0.0)
     area.update(0, pose, None)
@@ -83,6 +83,16 @@ def test_swing_circle_uses_the_recent_reach_or_max_reach_without_bucket() -> Non
     area2.update(0, pose, _bucket(pose, 4.0))
     assert math.isclose(area2.reach_m, 4.5)  # the tip: half the bucket beyond its centre
     assert not area2.polygon.contains(Point(2.0 - 5.0, 1.0))
+
+
+def test_swing_circle_is_at_full_reach_by_default_whatever_the_bucket_reach() -> None:
+    # backhoe_swing: the bucket was held at 3.5 m, the truth's motion area is the 5.8 m reach
+    # disc; a circle at the recent reach alerted a worker walking in 3 s late.
+    pose = MachinePose(2.0, 1.0, 0.0)
+    area = SweptArea(MACHINE, MotionAreaConfig(swing_circle=True, margin_m=0.0))
+    area.update(0, pose, _bucket(pose, 4.0))
+    assert math.isclose(area.reach_m, 4.5)
+    assert area.polygon.contains(Point(2.0 - 6.95, 1.0))  # behind, at the full 7 m reach
 
 
 def test_motion_area_is_no_larger_than_the_machines_tip_reach_plus_the_margin() -> None:
