@@ -150,7 +150,9 @@ def test_identities_name_agents_and_a_dead_identity_node_still_alerts(
             # Wait on the combined state: a loaded machine may delay single revolutions.
             for arr in reversed(list(alerts)[-5:]):
                 o = _overall(arr)
-                if 'identities' in o['faults'] and o['level'] == 'DANGER':
+                # names age out with the identities: the agent stays alerted, unnamed
+                if ('identities' in o['faults'] and o['level'] == 'DANGER'
+                        and _agents(arr).get(4, {}).get('worker_name') == ''):
                     return arr
             return None
 
