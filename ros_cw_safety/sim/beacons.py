@@ -21,13 +21,14 @@ Advertisements are the agreed UDP JSON datagrams of the fake BlueZ service::
 from __future__ import annotations
 
 import math
-import uuid as uuid_mod
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
+from ros_cw_safety.ble.ibeacon import encode_ibeacon
+from ros_cw_safety.ble.registry import WorkerRegistry
 from ros_cw_safety.contract import beacon_key
+from ros_cw_safety.errors import ConfigError
 from ros_cw_safety.sim.scenario import BeaconSpec
 from ros_cw_safety.sim.yamlnodes import ScenarioError
 
@@ -53,30 +54,19 @@ class Tag:
 
     def payload_hex(self, measured_power: int) -> str:
         """Apple manufacturer data: 02 15, UUID, major BE, minor BE, signed measured power."""
-        body = (bytes([0x02, 0x15]) + uuid_mod.UUID(self.uuid).bytes
-                + self.major.to_bytes(2, 'big') + self.minor.to_bytes(2, 'big')
-                + int(measured_power).to_bytes(1, 'big', signed=True))
-        return body.hex()
+        return encode_ibeacon(self.uuid, self.major, self.minor, int(measured_power)).hex()
 
 
 def load_tags(path: str | Path) -> dict[str, Tag]:
-    """worker_id -> Tag from the worker registry YAML (config/workers.yaml)."""
-    p = Path(path)
+    """worker_id -> Tag from the worker registry YAML (config/workers.yaml, ble.registry)."""
     try:
-        data = yaml.safe_load(p.read_text(encoding='utf-8')) or {}
-    except (OSError, yaml.YAMLError) as err:
-        raise ScenarioError(f'worker registry {p}: cannot read: {err}') from err
-    tags: dict[str, Tag] = {}
-    for i, w in enumerate(data.get('workers') or []):
-        try:
-            b = w['beacon']
-            tags[str(w['worker_id'])] = Tag(
-                str(w['worker_id']), str(uuid_mod.UUID(str(b['uuid']))), int(b['major']),
-                int(b['minor']), float(b['tx_power_dbm']) if 'tx_power_dbm' in b else None,
-                f'C0:FF:EE:00:00:{i + 1:02X}')
-        except (KeyError, TypeError, ValueError) as err:
-            raise ScenarioError(f'worker registry {p}: workers[{i}]: {err}') from err
-    return tags
+        registry = WorkerRegistry.load(path)
+    except ConfigError as err:
+        raise ScenarioError(str(err)) from err
+    # Simulated tags get stable addresses in registry order.
+    return {w.worker_id: Tag(w.worker_id, w.uuid, w.major, w.minor, w.tx_power_dbm,
+                             f'C0:FF:EE:00:00:{i + 1:02X}')
+            for i, w in enumerate(registry)}
 
 
 def rssi_model(distance_m: np.ndarray, tx_power_dbm: float, spec: BeaconSpec,
