@@ -1,15 +1,17 @@
 #!/usr/bin/env bash
 # Create .venv at the project root and install the pinned environment (idempotent).
 #   scripts/setup_env.sh [runtime|test]
-# Needs Python 3.11 (python3.11 or python3 of that version) and, for the tests, Debian's
-# dbus (private dbus-daemon for the fake BlueZ) and chromium (display tests).
+# Needs Python 3.11 (python3.11 or python3 of that version); installs Debian's dbus (private
+# dbus-daemon for the fake BlueZ of the simulated site) and, for the tests, chromium (display
+# tests) when they are missing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 kind="${1:-runtime}"
 
 apt_pkgs=()
+# dbus-daemon: the simulated site's private bus for the fake BlueZ (demo and tests).
+command -v dbus-daemon >/dev/null || apt_pkgs+=(dbus)
 if [ "$kind" = test ]; then
-  command -v dbus-daemon >/dev/null || apt_pkgs+=(dbus)
   command -v chromium >/dev/null || apt_pkgs+=(chromium)
 fi
 if [ "${#apt_pkgs[@]}" -gt 0 ]; then
