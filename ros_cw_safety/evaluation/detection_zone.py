@@ -6,7 +6,10 @@ around the machine (1 m rings x 15° radial lines, bearings relative to the uppe
 forward direction, centred on the swing centre; around the sensor when the scenario has no
 machine). For each grid point the simulator's pure API renders ``revolutions`` revolutions with
 the scenario's own machine and static objects (so the machine's own shadow and the truck's show)
-but without the scenario's workers, and the extraction core processes them; the point counts as
+but without the scenario's workers, and the extraction core processes them, configured as the
+eval's graph configures the extraction node for this scenario (sensor height, on-machine mount,
+background mode: :func:`ros_cw_safety.evaluation.runner.scenario_parameters`), after
+``warmup`` revolutions of the empty scene (so its background is learned without the bodies); the point counts as
 detected when a worker candidate lies within ``match_radius_m`` of the body in at least
 ``required_rate`` of the revolutions (ISO 16001: 9 of 10).
 
@@ -14,11 +17,15 @@ To keep this affordable on a shared CPU, bodies that can neither shadow nor merg
 other are placed together (one ring at a time, grouped by their bearing and distance as seen
 from the sensor), each group with a fresh extractor.
 Grid points inside the machine or a static object, or outside the room of an indoor scenario,
-are not testable and marked as such.
+are not testable and marked as such. Per grid point the mean number of simulated points on the
+body is kept too (``points``): a point never detected with (almost) no points on the body is
+out of the sensor's sight (the machine's or a static object's shadow, or below the lowest laser
+near a high mount), not a classification miss.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from typing import Any, Mapping, Sequence
@@ -28,6 +35,7 @@ from ros_cw_safety import contract as c
 from ros_cw_safety.errors import CwSafetyError
 
 BODIES = {'standing': ('standing', 1.75), 'crouching': ('crouching', 1.75)}
+UNSEEN_POINTS = 5  # fewer simulated points on the body than this: out of the sensor's sight
 
 
 class DetectionZoneError(CwSafetyError):
@@ -100,14 +108,16 @@ def _groups(points: Mapping[int, tuple[float, float]], sensor_xy: tuple[float, f
 def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 21)),
                    step_deg: float = 15.0, revolutions: int = 10, required_rate: float = 0.9,
                    match_radius_m: float = 0.5, t_s: float = 0.0,
-                   extraction_parameters: Mapping[str, Any] | None = None,
+                   extraction_parameters: Mapping[str, Any] | None = None, warmup: int = 3,
                    bodies: Mapping[str, tuple[str, float]] = BODIES) -> dict[str, Any]:
     """
     The detection rate of each body at each grid point.
 
     Returns ``{'scenario', 'centre', 'forward_yaw_rad', 'required_rate', 'revolutions',
     'bodies': {name: {'rings_m', 'bearings_rad', 'rate' (rings x bearings, NaN = not
-    testable), 'height_m', 'full_detection_radius_m'}}}``; ``full_detection_radius_m`` is the
+    testable), 'points' (mean simulated points on the body per revolution), 'height_m',
+    'full_detection_radius_m'}}}``; ``extraction_parameters`` (nested per section) override the
+    scenario's own; ``full_detection_radius_m`` is the
     largest ring up to which every testable grid point is detected (None: not even the first).
     """
     try:
@@ -116,12 +126,21 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
         from ros_cw_safety.sim.simulator import Simulator
     except ModuleNotFoundError as err:
         raise DetectionZoneError(f'needs the simulator and the extraction core ({err})') from err
+    from ros_cw_safety.evaluation.runner import _merge, scenario_parameters
     from ros_cw_safety.evaluation.scorecard import sensor_to_site
 
     scn = dataclasses.replace(load_scenario(scenario), workers=())
     sim = Simulator(scn)
-    cfg = _extraction_config(extraction_parameters)
+    cfg = _extraction_config(_merge(scenario_parameters(scenario).get('extraction', {}),
+                                    dict(extraction_parameters or {})))
     n0 = int(math.floor(t_s / sim.revolution_s))
+    # The extractor's background/plane state after the empty scene; each group starts from it.
+    sim.clear_test_bodies()
+    warm = Extractor(cfg)
+    for n in range(n0, n0 + warmup):
+        rev = sim.revolution_index(n)
+        warm.process(rev.points, rev.stamp_ns)
+    n0 += warmup
     probe = sim.revolution_index(n0).truth
     mach = probe.get('machine')
     if mach:
@@ -139,6 +158,7 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                            'revolutions': revolutions, 'bodies': {}}
     for name, (posture, height) in bodies.items():
         rate = np.full((len(rings), len(bearings)), np.nan)
+        seen = np.full((len(rings), len(bearings)), np.nan)
         for ri, r in enumerate(rings):
             free = {}
             for k in range(len(bearings)):
@@ -152,9 +172,14 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                 for k, (x, y) in placed.items():
                     sim.add_test_body(x, y, posture, height, object_id=f'test_{k}')
                 hits = dict.fromkeys(placed, 0)
-                ext = Extractor(cfg)
+                npts = dict.fromkeys(placed, 0)
+                ext = copy.deepcopy(warm)
                 for n in range(n0, n0 + revolutions):
                     rev = sim.revolution_index(n)
+                    ids = [o['object_id'] for o in rev.truth['objects']]
+                    for k in placed:
+                        if f'test_{k}' in ids:
+                            npts[k] += int(np.sum(rev.object_index == ids.index(f'test_{k}')))
                     res = ext.process(rev.points, rev.stamp_ns)
                     cand = res.candidates[res.candidates['object_class'] == c.CLASS_WORKER]
                     if len(cand) == 0:
@@ -166,6 +191,7 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                             hits[k] += 1
                 for k in placed:
                     rate[ri, k] = hits[k] / revolutions
+                    seen[ri, k] = npts[k] / revolutions
         sim.clear_test_bodies()
         full = None
         for ri, r in enumerate(rings):
@@ -177,6 +203,8 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
         out['bodies'][name] = {
             'rings_m': rings.tolist(), 'bearings_rad': bearings.tolist(),
             'rate': [[None if not math.isfinite(v) else float(v) for v in row] for row in rate],
+            'points': [[None if not math.isfinite(v) else round(float(v), 1) for v in row]
+                       for row in seen],
             'height_m': 1.0 if posture == 'crouching' else float(height),
             'full_detection_radius_m': full,
         }

@@ -21,6 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402 - the backend is chosen first
 import numpy as np  # noqa: E402
 from ros_cw_safety import contract as c  # noqa: E402
 from ros_cw_safety.evaluation import scorecard as sc  # noqa: E402
+from ros_cw_safety.evaluation.detection_zone import UNSEEN_POINTS  # noqa: E402
 
 _LEVEL_Y = {c.ALERT_CLEAR: 0, c.ALERT_CAUTION: 1, c.ALERT_DANGER: 2, c.ALERT_FAULT: 3}
 _LEVEL_COLOUR = {c.ALERT_CLEAR: 'tab:green', c.ALERT_CAUTION: 'gold',
@@ -199,8 +200,15 @@ def plot_detection_zone(result: dict[str, Any], path: str | Path, title: str = '
         ax.scatter(th[ok], rr[ok], s=14, color='tab:green', label=f'detected (≥ {need:.0%})')
         ax.scatter(th[~ok & (rate > 0)], rr[~ok & (rate > 0)], s=14, color='gold',
                    label='sometimes')
-        ax.scatter(th[rate == 0], rr[rate == 0], s=14, color='tab:red', marker='x',
-                   label='never')
+        pts = np.asarray([[np.nan if v is None else v for v in row]
+                          for row in r.get('points') or []], dtype=float)
+        if pts.shape != rate.shape:
+            pts = np.full(rate.shape, np.inf)  # older results: no point counts
+        unseen = (rate == 0) & (pts < UNSEEN_POINTS)
+        ax.scatter(th[(rate == 0) & ~unseen], rr[(rate == 0) & ~unseen], s=14, color='tab:red',
+                   marker='x', label='never (seen, not taken for a worker)')
+        ax.scatter(th[unseen], rr[unseen], s=10, color='0.55', marker='x',
+                   label=f'never, out of sight (< {UNSEEN_POINTS} points on the body)')
         # Machine forward up, bearings counter-clockwise (left of the machine on the left).
         ax.set_theta_zero_location('N')
         ax.set_rlim(0, float(rings.max()) + 0.5)

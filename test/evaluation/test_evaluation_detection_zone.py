@@ -43,3 +43,18 @@ def test_grid_points_inside_the_machine_are_not_testable() -> None:
              'size_y_m': 2.6}]
     assert dz._blocked(objs, 1.0, 0.5)
     assert not dz._blocked(objs, 4.0, 0.0)
+
+
+def test_backhoe_map_tells_a_detected_body_in_the_open_from_one_out_of_sight() -> None:
+    # 5 m from the swing centre: at 285° (front right, open ground) the standing body is found;
+    # at 210° the cab roof (sensor on its front-left corner, 2.75 m up) hides it entirely, which
+    # the map reports as out of sight (no points on the body), not as a classification miss.
+    result = dz.detection_zone('backhoe_swing', rings_m=(5.0,), step_deg=75.0, revolutions=3,
+                               warmup=1, bodies={'standing': ('standing', 1.75)})
+    body = result['bodies']['standing']
+    bearings = [round(math.degrees(b)) for b in body['bearings_rad']]
+    assert bearings == [0, 75, 150, 225, 300]
+    rate = dict(zip(bearings, body['rate'][0], strict=True))
+    pts = dict(zip(bearings, body['points'][0], strict=True))
+    assert rate[300] == 1.0 and pts[300] >= 20
+    assert rate[225] == 0.0 and pts[225] < dz.UNSEEN_POINTS
