@@ -10,8 +10,8 @@ but without the scenario's workers, and the extraction core processes them, conf
 eval's graph configures the extraction node for this scenario (sensor height, on-machine mount,
 background mode: :func:`ros_cw_safety.evaluation.runner.scenario_parameters`), after
 ``warmup`` revolutions of the empty scene (so its background is learned without the bodies);
-the point counts as detected when a worker candidate lies within ``match_radius_m`` of the body in at least
-``required_rate`` of the revolutions (ISO 16001: 9 of 10).
+the point counts as detected when a worker candidate lies within ``match_radius_m`` of the
+body in at least ``required_rate`` of the revolutions (ISO 16001: 9 of 10).
 
 To keep this affordable on a shared CPU, bodies that can neither shadow nor merge with each
 other are placed together (one ring at a time, grouped by their bearing and distance as seen
