@@ -24,12 +24,11 @@ import numpy as np
 
 def _publisher(n_points: int, seconds: float, reliable: bool) -> None:
     import rclpy
-    from std_msgs.msg import Header
-
     from ros_cw_safety.points import empty_points
     from ros_cw_safety.ros.pointcloud2 import to_msg
     from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
     from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Header
 
     rclpy.init()
     node = rclpy.create_node('bench_pub')
@@ -43,7 +42,7 @@ def _publisher(n_points: int, seconds: float, reliable: bool) -> None:
     time.sleep(0.5)  # let the reader's matching complete on both sides
     n = int(seconds * 10)
     t_next = time.monotonic()
-    for i in range(n):
+    for _ in range(n):
         header = Header(frame_id='velodyne')
         header.stamp = node.get_clock().now().to_msg()
         msg = to_msg(pts, header)
@@ -60,9 +59,8 @@ def _subscriber(seconds: float, reliable: bool) -> None:
     import resource
 
     import rclpy
-    from sensor_msgs.msg import PointCloud2
-
     from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
+    from sensor_msgs.msg import PointCloud2
 
     rclpy.init()
     node = rclpy.create_node('bench_sub')
@@ -145,7 +143,8 @@ def main() -> int:
     ]):
         rows.append(_run_setup(name, prof, rel, a.points, a.seconds, 150 + i))
         print(json.dumps(rows[-1]), flush=True)
-    print('\n| setup | msg KB | sent | received | dropped % | p50 ms | p95 ms | sub CPU % | sub RSS MB |')
+    print('\n| setup | msg KB | sent | received | dropped % | p50 ms | p95 ms | sub CPU % '
+          '| sub RSS MB |')
     print('|---|---|---|---|---|---|---|---|---|')
     for r in rows:
         print(f"| {r['setup']} | {r['message_kb']} | {r['sent']} | {r['received']} | "

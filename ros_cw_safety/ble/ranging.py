@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from ros_cw_safety.config import meta, validate
 
 DEFAULT_TX_POWER_DBM = -63.0

@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any, Iterable
 
 import yaml
-
 from ros_cw_safety.contract import beacon_key
 from ros_cw_safety.errors import ConfigError
 
@@ -100,7 +99,7 @@ class WorkerRegistry:
             self._by_id[w.worker_id] = w
 
     @classmethod
-    def from_mapping(cls, data: Any, source: str = 'workers') -> 'WorkerRegistry':
+    def from_mapping(cls, data: Any, source: str = 'workers') -> WorkerRegistry:
         """Validate a loaded registry mapping ``{'workers': [...]}``."""
         if not isinstance(data, dict) or not isinstance(data.get('workers', []), list):
             raise ConfigError(f'{source}: expected a mapping with a "workers" list')
@@ -108,7 +107,7 @@ class WorkerRegistry:
                    for i, item in enumerate(data.get('workers') or []))
 
     @classmethod
-    def load(cls, path: str | Path) -> 'WorkerRegistry':
+    def load(cls, path: str | Path) -> WorkerRegistry:
         """Read and validate a registry YAML file."""
         p = Path(path)
         try:

@@ -225,8 +225,12 @@ class BleScanner:
     async def _session(self) -> None:
         from bleak import BleakScanner
         from bleak.assigned_numbers import AdvertisementDataType
-        from bleak.exc import BleakBluetoothNotAvailableError, BleakBluetoothNotAvailableReason
-        from bleak.exc import BleakDBusError, BleakError
+        from bleak.exc import (
+            BleakBluetoothNotAvailableError,
+            BleakBluetoothNotAvailableReason,
+            BleakDBusError,
+            BleakError,
+        )
         from dbus_fast import BusType, Message, MessageType
         from dbus_fast.aio import MessageBus
 
@@ -243,7 +247,7 @@ class BleScanner:
         try:
             health_bus = await asyncio.wait_for(MessageBus(bus_type=BusType.SYSTEM).connect(),
                                                 5.0)
-        except (OSError, EOFError, asyncio.TimeoutError, ValueError) as err:
+        except (TimeoutError, OSError, EOFError, ValueError) as err:
             raise _Fault(ScanState.BLUEZ_UNAVAILABLE, f'system D-Bus unreachable: {err}') from err
 
         async def call(**kw: Any) -> Any:

@@ -40,11 +40,10 @@ from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-
 from ros_cw_safety import contract
 from ros_cw_safety.ble.registry import Worker, WorkerRegistry
 from ros_cw_safety.config import meta, validate
+from scipy.optimize import linear_sum_assignment
 
 _BIG = 1e12
 

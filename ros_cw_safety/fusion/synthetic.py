@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-
 from ros_cw_safety import contract
 from ros_cw_safety.ble.registry import Worker, WorkerRegistry
 from ros_cw_safety.fusion.identity import FusionConfig, IdentityFusion, TrackObs

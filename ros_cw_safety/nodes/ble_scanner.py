@@ -22,7 +22,6 @@ from dataclasses import dataclass, field
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.time import Time
-
 from ros_cw_safety import contract
 from ros_cw_safety.ble.ranging import RangingConfig
 from ros_cw_safety.ble.registry import WorkerRegistry

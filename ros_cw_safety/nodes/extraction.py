@@ -24,10 +24,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Header
-from visualization_msgs.msg import Marker, MarkerArray
-
 from ros_cw_safety import contract
 from ros_cw_safety.config import meta, validate
 from ros_cw_safety.extraction.config import (
@@ -46,6 +42,9 @@ from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg, to_msg
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Header
+from visualization_msgs.msg import Marker, MarkerArray
 
 _COLOURS = {
     contract.CLASS_UNKNOWN: (0.6, 0.6, 0.6),

@@ -20,18 +20,24 @@ from dataclasses import dataclass, field
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from visualization_msgs.msg import Marker, MarkerArray
-
 from ros_cw_safety import contract
 from ros_cw_safety.ble.registry import WorkerRegistry
 from ros_cw_safety.config import meta, validate
 from ros_cw_safety.fusion.identity import FusionConfig, FusionResult, IdentityFusion, TrackObs
-from ros_cw_safety.ros.diagnostics import ERROR, OK, WARN, HealthReporter, key_values
-from ros_cw_safety.ros.diagnostics import make_status, values_dict
+from ros_cw_safety.ros.diagnostics import (
+    ERROR,
+    OK,
+    WARN,
+    HealthReporter,
+    key_values,
+    make_status,
+    values_dict,
+)
 from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.qos import RELIABLE_QOS
 from ros_cw_safety.rosenv import config_dir
+from visualization_msgs.msg import Marker, MarkerArray
 
 
 @dataclass(frozen=True)

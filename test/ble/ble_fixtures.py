@@ -9,9 +9,8 @@ import sys
 import time
 from pathlib import Path
 
-from ros_harness import NodeProcess, wait_until
-
 from ros_cw_safety.ble.ibeacon import encode_ibeacon
+from ros_harness import NodeProcess, wait_until
 
 UUID = '6f1c2a10-4b6e-4c3a-9a51-0d3e8f2b7c01'  # config/workers.yaml
 

@@ -6,7 +6,6 @@ import uuid
 
 from hypothesis import given
 from hypothesis import strategies as st
-
 from ros_cw_safety.ble.ibeacon import (
     APPLE_COMPANY_ID,
     AdvertKind,

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from ros_cw_safety.ble.ranging import (
     BeaconRanger,
     RangingConfig,

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from ros_harness import REPO
-
 from ros_cw_safety.ble.registry import WorkerRegistry
 from ros_cw_safety.errors import ConfigError
+from ros_harness import REPO
 
 UUID = '6f1c2a10-4b6e-4c3a-9a51-0d3e8f2b7c01'
 

@@ -7,10 +7,9 @@ import threading
 import pytest
 from ble_fixtures import UUID, Beacons, PrivateBus, free_udp_port, start_fake
 from diagnostic_msgs.msg import DiagnosticArray
-from ros_harness import NodeProcess, wait_until
-
 from ros_cw_safety import contract
 from ros_cw_safety.ros.diagnostics import ERROR, OK, status_level, values_dict
+from ros_harness import NodeProcess, wait_until
 
 
 @pytest.fixture

@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-
 from ros_cw_safety import contract
 from ros_cw_safety.fusion import synthetic as syn
 from ros_cw_safety.fusion.identity import FusionConfig, IdentityFusion, TrackObs

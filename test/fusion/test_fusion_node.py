@@ -7,11 +7,10 @@ import time
 
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray
-from ros_harness import NodeProcess, wait_until
-from visualization_msgs.msg import MarkerArray
-
 from ros_cw_safety import contract
 from ros_cw_safety.ros.diagnostics import OK, make_status, values_dict
+from ros_harness import NodeProcess, wait_until
+from visualization_msgs.msg import MarkerArray
 
 UUID = '6f1c2a10-4b6e-4c3a-9a51-0d3e8f2b7c01'
 

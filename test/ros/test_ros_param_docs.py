@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from ros_harness import REPO
-
 from ros_cw_safety.bringup.config import load_bringup
 from ros_cw_safety.ros.param_docs import NODES, parameter_names, render
+from ros_harness import REPO
 
 BRINGUP_FILES = sorted((REPO / 'config').glob('*.yaml'))
 

@@ -8,7 +8,6 @@ import pytest
 import rclpy
 from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
-
 from ros_cw_safety.config import meta, validate
 from ros_cw_safety.errors import ConfigError
 from ros_cw_safety.ros.params import declare_config

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sensor_msgs.msg import PointCloud2, PointField
-from std_msgs.msg import Header
-
 from ros_cw_safety.contract import CANDIDATE_DTYPE
 from ros_cw_safety.points import POINT_DTYPE, empty_points
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg, to_msg
+from sensor_msgs.msg import PointCloud2, PointField
+from std_msgs.msg import Header
 
 
 def _points(n: int) -> np.ndarray:
