@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 from ros_cw_safety import contract
@@ -621,6 +621,3 @@ class IdentityFusion:
         return dict(self._held)
 
 
-def tracks_from_rows(rows: Iterable[tuple[int, float, float, str]]) -> list[TrackObs]:
-    """TrackObs from (id, x, y, class) rows (offline evaluation helper)."""
-    return [TrackObs(int(i), float(x), float(y), str(c)) for i, x, y, c in rows]

@@ -42,6 +42,7 @@ from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg, to_msg
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from ros_cw_safety.ros.stamps import stamp_to_ns
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -89,8 +90,6 @@ class ExtractionNodeConfig:
                                 machine=self.machine, background=self.background)
 
 
-def _stamp_ns(stamp: object) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def odom_pose(msg: Odometry) -> np.ndarray:
@@ -189,7 +188,7 @@ class ExtractionNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         with self._lock:
-            self._poses.append((_stamp_ns(msg.header.stamp), odom_pose(msg)))
+            self._poses.append((stamp_to_ns(msg.header.stamp), odom_pose(msg)))
 
     # --- worker ----------------------------------------------------------------------------------
     def _pose_for(self, stamp_ns: int) -> np.ndarray | None:
@@ -236,7 +235,7 @@ class ExtractionNode(Node):
         for name in POINT_DTYPE.names:
             if name in cloud.dtype.names:
                 pts[name] = cloud[name]
-        stamp_ns = _stamp_ns(msg.header.stamp)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         pose = self._pose_for(stamp_ns)
         res = self._extractor.process(pts, stamp_ns, sensor_pose=pose)
         header = Header(stamp=msg.header.stamp, frame_id=msg.header.frame_id

@@ -39,6 +39,7 @@ from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg
 from ros_cw_safety.ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
+from ros_cw_safety.ros.stamps import stamp_to_ns
 from ros_cw_safety.rosenv import config_dir
 from ros_cw_safety.zones.alerts import (
     INPUT_IDENTITIES,
@@ -83,8 +84,6 @@ def resolve_zones_file(name: str) -> Path:
     return config_dir() / p
 
 
-def _stamp_ns(stamp) -> int:  # noqa: ANN001 - builtin_interfaces/Time
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def _quat_matrix(q) -> np.ndarray:  # noqa: ANN001 - geometry_msgs/Quaternion
@@ -182,7 +181,7 @@ class GeofenceNode(Node):
             self.bad_messages += 1
             return
         self.inputs.seen(INPUT_ODOM, self._mono_ns())
-        self._odom = (_stamp_ns(msg.header.stamp), np.array([p.x, p.y, p.z]), _quat_matrix(q))
+        self._odom = (stamp_to_ns(msg.header.stamp), np.array([p.x, p.y, p.z]), _quat_matrix(q))
         self._sensor_yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
     def _on_points(self, raw: bytes) -> None:
@@ -251,13 +250,13 @@ class GeofenceNode(Node):
         self.inputs.seen(INPUT_TRACKS, now)
         agents, bucket, idents = self._parse(msg)
         self._identities = idents
-        self._identities_stamp_ns = _stamp_ns(msg.header.stamp)
-        self._revolution(_stamp_ns(msg.header.stamp), agents, bucket, relabel_only=True)
+        self._identities_stamp_ns = stamp_to_ns(msg.header.stamp)
+        self._revolution(stamp_to_ns(msg.header.stamp), agents, bucket, relabel_only=True)
 
     def _on_tracks(self, msg: DiagnosticArray) -> None:
         self.inputs.seen(INPUT_TRACKS, self._mono_ns())
         agents, bucket, _ = self._parse(msg)
-        self._revolution(_stamp_ns(msg.header.stamp), agents, bucket, relabel_only=False)
+        self._revolution(stamp_to_ns(msg.header.stamp), agents, bucket, relabel_only=False)
 
     # --- one revolution -------------------------------------------------------------------
     def _named(self, agents: list[Agent]) -> list[Agent]:

@@ -36,6 +36,7 @@ from ros_cw_safety.ros.diagnostics import (
 from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.qos import RELIABLE_QOS
+from ros_cw_safety.ros.stamps import stamp_to_ns
 from ros_cw_safety.rosenv import config_dir
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -62,8 +63,6 @@ class IdentityFusionNodeConfig:
         validate(self)
 
 
-def _stamp_ns(stamp) -> int:  # noqa: ANN001 - builtin_interfaces/Time
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 _COLOURS = {
@@ -104,7 +103,7 @@ class IdentityFusionNode(Node):
     def _on_odom(self, msg: Odometry) -> None:
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-        t = _stamp_ns(msg.header.stamp)
+        t = stamp_to_ns(msg.header.stamp)
         if self._odom and t < self._odom[-1][0]:
             self._odom.clear()  # time jumped back (bag loop): start over
         self._odom.append((t, p.x, p.y, yaw))
@@ -115,7 +114,7 @@ class IdentityFusionNode(Node):
             kv = values_dict(st)
             try:
                 beacon = contract.beacon_key(kv['uuid'], int(kv['major']), int(kv['minor']))
-                stamp = int(kv.get('stamp_ns') or _stamp_ns(msg.header.stamp))
+                stamp = int(kv.get('stamp_ns') or stamp_to_ns(msg.header.stamp))
                 self.fusion.add_sighting(beacon, stamp, float(kv['rssi_dbm']),
                                          float(kv['tx_power_dbm']), float(kv['distance_m']))
                 self.counters['sightings'] += 1
@@ -141,7 +140,7 @@ class IdentityFusionNode(Node):
     def _on_tracks(self, msg: DiagnosticArray) -> None:
         self._last_tracks_rx = self.get_clock().now().nanoseconds
         self.counters['tracks_msgs'] += 1
-        stamp = _stamp_ns(msg.header.stamp)
+        stamp = stamp_to_ns(msg.header.stamp)
         obs, pos = [], {}
         for st in msg.status:
             kv = values_dict(st)

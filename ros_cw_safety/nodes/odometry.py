@@ -33,6 +33,7 @@ from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from ros_cw_safety.ros.stamps import ns_to_stamp, stamp_to_ns
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import PointCloud2
 
@@ -54,7 +55,7 @@ class OdometryNodeConfig:
 def odometry_msg(result: OdometryResult) -> Odometry:
     """nav_msgs/Odometry of one registration (stamp = the revolution's)."""
     msg = Odometry()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(result.stamp_ns, 1_000_000_000)
+    msg.header.stamp = ns_to_stamp(result.stamp_ns)
     msg.header.frame_id = FRAME_ODOM
     msg.child_frame_id = FRAME_SENSOR
     p = result.pose
@@ -106,7 +107,7 @@ class OdometryNode(Node):
             self._counts['malformed'] += 1
             self.get_logger().warn(f'malformed cloud dropped: {err}', throttle_duration_sec=5.0)
             return
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         now = time.monotonic()
         self._last_rx = now
         self._rx_times = [t for t in self._rx_times if now - t < 2.0] + [now]

@@ -32,6 +32,7 @@ from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
+from ros_cw_safety.ros.stamps import ns_to_stamp, stamp_to_ns
 from ros_cw_safety.tracking import LateCandidatesError, PoseBuffer, Track, Tracker, TrackerConfig
 from ros_cw_safety.tracking.poses import LOOKUP_EXACT, LOOKUP_INTERPOLATED, LOOKUP_PENDING
 from scipy.spatial.transform import Rotation
@@ -68,8 +69,6 @@ class TrackerNodeConfig:
         validate(self)
 
 
-def _stamp_ns(header) -> int:
-    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
 
 
 def odom_pose(msg: Odometry) -> np.ndarray:
@@ -84,7 +83,7 @@ def odom_pose(msg: Odometry) -> np.ndarray:
 def tracks_msg(tracks: list[Track], stamp_ns: int) -> DiagnosticArray:
     """The contract's tracks DiagnosticArray (one status 'track/<id>' per track)."""
     arr = DiagnosticArray()
-    arr.header.stamp.sec, arr.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    arr.header.stamp = ns_to_stamp(stamp_ns)
     arr.header.frame_id = FRAME_ODOM
     arr.status = [make_status(f'track/{t.id}', OK, t.object_class, t.values(), 'tracker')
                   for t in tracks]
@@ -168,7 +167,7 @@ class TrackerNode(Node):
         if not np.isfinite(pose).all():
             self._counts['malformed'] += 1
             return
-        stamp_ns = _stamp_ns(msg.header)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         if not self._poses.add(stamp_ns, pose):
             self._counts['odom_restarts'] += 1
             self._twists.clear()
@@ -190,7 +189,7 @@ class TrackerNode(Node):
                                    throttle_duration_sec=5.0)
             return
         self._last_candidates = time.monotonic()
-        self._pending.append((_stamp_ns(msg.header), table, time.monotonic()))
+        self._pending.append((stamp_to_ns(msg.header.stamp), table, time.monotonic()))
         self._drain()
 
     def _drain(self) -> None:

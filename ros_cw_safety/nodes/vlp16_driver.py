@@ -34,6 +34,7 @@ from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import to_msg
 from ros_cw_safety.ros.qos import SENSOR_QOS
+from ros_cw_safety.ros.stamps import ns_to_stamp
 from ros_cw_safety.velodyne import vlp16
 from ros_cw_safety.velodyne.clock import ClockConfig
 from ros_cw_safety.velodyne.decoder import Vlp16DecoderConfig
@@ -285,7 +286,7 @@ class Vlp16Driver(Node):
 
     def _publish(self, rev: Revolution) -> None:
         header = Header(frame_id=self.cfg.frame_id)
-        header.stamp.sec, header.stamp.nanosec = divmod(int(rev.stamp_ns), 1_000_000_000)
+        header.stamp = ns_to_stamp(rev.stamp_ns)
         self.pub.publish(to_msg(rev.points, header))
         self._published += 1
 

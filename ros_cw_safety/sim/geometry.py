@@ -118,10 +118,3 @@ def ray_box_exit(o: np.ndarray, d: np.ndarray, centre: np.ndarray, half: np.ndar
     return np.where(tmax > 1e-6, tmax, INF)[:, 0]
 
 
-def box_contains(p: np.ndarray, centre: np.ndarray, half: np.ndarray, yaw: float) -> np.ndarray:
-    """True where points (N, 3) lie in the box (yaw about z)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    rel = p - centre
-    lx = c * rel[:, 0] + s * rel[:, 1]
-    ly = -s * rel[:, 0] + c * rel[:, 1]
-    return (np.abs(lx) <= half[0]) & (np.abs(ly) <= half[1]) & (np.abs(rel[:, 2]) <= half[2])

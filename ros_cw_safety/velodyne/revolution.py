@@ -439,6 +439,3 @@ class CutWatch:
         self._prev = None
 
 
-def points_dtype() -> np.dtype:
-    """The dtype of :attr:`Revolution.points` (POINT_DTYPE)."""
-    return POINT_DTYPE

@@ -128,12 +128,6 @@ def _hull(points: np.ndarray) -> Polygon:
     return shapely.multipoints(points).convex_hull
 
 
-def machine_footprint(
-    pose: MachinePose, bucket_xy: tuple[float, float] | None, cfg: MachineConfig
-) -> Polygon:
-    """What the machine occupies at one instant (odom): the hull of :func:`footprint_points`."""
-    return _hull(footprint_points(pose, bucket_xy, cfg))
-
 
 @dataclass
 class _Chunk:

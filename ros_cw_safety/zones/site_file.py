@@ -50,7 +50,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
-import shapely
 import yaml
 from ros_cw_safety.contract import (
     ALERT_CAUTION,
@@ -332,6 +331,3 @@ def load_site(path: str | Path) -> SiteModel:
     return parse_site(doc, str(p))
 
 
-def zone_union(zones: tuple[Zone, ...]) -> Polygon:
-    """Union of the odom zones (for tests and the display's extent)."""
-    return shapely.union_all([z.polygon for z in zones])
