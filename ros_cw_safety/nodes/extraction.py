@@ -41,6 +41,7 @@ from ros_cw_safety.ros.diagnostics import ERROR, OK, WARN, HealthReporter
 from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg, to_msg
+from ros_cw_safety.ros.poses import odom_pose
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from ros_cw_safety.ros.stamps import stamp_to_ns
 from sensor_msgs.msg import PointCloud2
@@ -90,21 +91,6 @@ class ExtractionNodeConfig:
                                 machine=self.machine, background=self.background)
 
 
-
-
-def odom_pose(msg: Odometry) -> np.ndarray:
-    """4x4 odom <- velodyne of an Odometry message."""
-    q = msg.pose.pose.orientation
-    x, y, z, w = q.x, q.y, q.z, q.w
-    pose = np.eye(4)
-    pose[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
-    p = msg.pose.pose.position
-    pose[:3, 3] = [p.x, p.y, p.z]
-    return pose
 
 
 def candidate_markers(cands: np.ndarray, header: Header) -> MarkerArray:
@@ -187,8 +173,11 @@ class ExtractionNode(Node):
             self._queue.put_nowait(msg)
 
     def _on_odom(self, msg: Odometry) -> None:
+        pose = odom_pose(msg)
+        if pose is None:  # not a pose: never used for the static map
+            return
         with self._lock:
-            self._poses.append((stamp_to_ns(msg.header.stamp), odom_pose(msg)))
+            self._poses.append((stamp_to_ns(msg.header.stamp), pose))
 
     # --- worker ----------------------------------------------------------------------------------
     def _pose_for(self, stamp_ns: int) -> np.ndarray | None:

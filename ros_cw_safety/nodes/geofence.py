@@ -38,6 +38,7 @@ from ros_cw_safety.ros.diagnostics import (
 from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg
+from ros_cw_safety.ros.poses import odom_pose
 from ros_cw_safety.ros.qos import LATCHED_QOS, RELIABLE_QOS, SENSOR_QOS
 from ros_cw_safety.ros.stamps import stamp_to_ns
 from ros_cw_safety.rosenv import config_dir
@@ -84,15 +85,6 @@ def resolve_zones_file(name: str) -> Path:
     return config_dir() / p
 
 
-
-
-def _quat_matrix(q) -> np.ndarray:  # noqa: ANN001 - geometry_msgs/Quaternion
-    x, y, z, w = q.x, q.y, q.z, q.w
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 class GeofenceNode(Node):
@@ -175,13 +167,13 @@ class GeofenceNode(Node):
         return time.monotonic_ns()
 
     def _on_odom(self, msg: Odometry) -> None:
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        vals = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
-        if not all(math.isfinite(v) for v in vals):
+        q = msg.pose.pose.orientation
+        pose = odom_pose(msg)
+        if pose is None:
             self.bad_messages += 1
             return
         self.inputs.seen(INPUT_ODOM, self._mono_ns())
-        self._odom = (stamp_to_ns(msg.header.stamp), np.array([p.x, p.y, p.z]), _quat_matrix(q))
+        self._odom = (stamp_to_ns(msg.header.stamp), pose[:3, 3].copy(), pose[:3, :3])
         self._sensor_yaw = yaw_from_quaternion(q.x, q.y, q.z, q.w)
 
     def _on_points(self, raw: bytes) -> None:

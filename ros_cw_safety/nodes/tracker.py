@@ -31,11 +31,11 @@ from ros_cw_safety.ros.diagnostics import ERROR, OK, WARN, HealthReporter, make_
 from ros_cw_safety.ros.node_main import log_effective_config, main_for
 from ros_cw_safety.ros.params import declare_config
 from ros_cw_safety.ros.pointcloud2 import PointCloudFormatError, from_msg
+from ros_cw_safety.ros.poses import odom_pose
 from ros_cw_safety.ros.qos import RELIABLE_QOS, SENSOR_QOS
 from ros_cw_safety.ros.stamps import ns_to_stamp, stamp_to_ns
 from ros_cw_safety.tracking import LateCandidatesError, PoseBuffer, Track, Tracker, TrackerConfig
 from ros_cw_safety.tracking.poses import LOOKUP_EXACT, LOOKUP_INTERPOLATED, LOOKUP_PENDING
-from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import PointCloud2
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -69,15 +69,6 @@ class TrackerNodeConfig:
         validate(self)
 
 
-
-
-def odom_pose(msg: Odometry) -> np.ndarray:
-    """4x4 pose (odom <- velodyne) of a nav_msgs/Odometry."""
-    p, o = msg.pose.pose.position, msg.pose.pose.orientation
-    pose = np.eye(4)
-    pose[:3, :3] = Rotation.from_quat([o.x, o.y, o.z, o.w]).as_matrix()
-    pose[:3, 3] = [p.x, p.y, p.z]
-    return pose
 
 
 def tracks_msg(tracks: list[Track], stamp_ns: int) -> DiagnosticArray:
@@ -164,7 +155,7 @@ class TrackerNode(Node):
 
     def _on_odom(self, msg: Odometry) -> None:
         pose = odom_pose(msg)
-        if not np.isfinite(pose).all():
+        if pose is None:  # NaN/inf or a zero quaternion
             self._counts['malformed'] += 1
             return
         stamp_ns = stamp_to_ns(msg.header.stamp)
