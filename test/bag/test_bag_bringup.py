@@ -9,7 +9,6 @@ import numpy as np
 import yaml
 from ros_cw_safety.bringup.config import load_bringup
 from ros_harness import REPO, NodeProcess, wait_until
-from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 
 HERE = Path(__file__).resolve().parent
@@ -29,13 +28,15 @@ def test_bringup_replays_the_nebula_bag_on_sim_time(shared_data, ros_env, ros_do
     data = yaml.safe_load((REPO / 'config' / 'replay.yaml').read_text())
     replay = data['nodes']['replay']
     replay['command'][2] = str(shared_data / 'vlp16_dual_nebula')
-    # The stand-in node's own publisher must reach the probe before the 0.3 s bag is over.
-    replay['command'][replay['command'].index('--delay') + 1] = '3.0'
+    # The replay waits for the stand-in node's subscription, which it makes only once the probe
+    # hears its echo publisher (the probe does not subscribe to the clouds itself, or the replay
+    # could start before the stand-in is there); the delay covers the reverse match.
+    replay['command'][replay['command'].index('--wait-for-subscribers') + 1] = '30'
+    replay['command'][replay['command'].index('--delay') + 1] = '2.0'
     # The graph's own nodes are other issues'; a sim-time node stands in for them here.
     data['nodes'] = {'replay': replay, 'clock_echo': {'module': 'bag_clock_echo_node'}}
     cfg_file = tmp_path / 'replay.yaml'
     cfg_file.write_text(yaml.safe_dump(data))
-    clouds = probe.subscribe('/velodyne_points', PointCloud2)
     echoes = probe.subscribe('/clock_echo', String)
     env = dict(ros_env, PYTHONPATH=f'{HERE}:{ros_env["PYTHONPATH"]}')
     bringup = NodeProcess([sys.executable, '-m', 'ros_cw_safety.cli', 'bringup', '--config',
@@ -43,10 +44,8 @@ def test_bringup_replays_the_nebula_bag_on_sim_time(shared_data, ros_env, ros_do
                           env, tmp_path / 'bringup.log', 'bringup')
     processes.append(bringup)
     assert bringup.wait_exit(60) == 0, bringup.output()
-    wait_until(lambda: len(clouds) >= 4 and len(echoes) >= 4, 5.0, 'revolutions and echoes')
-    assert len(clouds) == 4
-    for e in echoes:
-        now_ns, stamp = map(int, e.data.split())
-        assert abs(now_ns - stamp) < 300_000_000  # the node's clock is the bag's time
-    stamps = [c.header.stamp.sec * 10**9 + c.header.stamp.nanosec for c in clouds]
+    wait_until(lambda: len(echoes) >= 4, 10.0, 'an echo of each revolution')
+    assert len(echoes) == 4  # the bag's four revolutions, each once
+    now_ns, stamps = np.array([[int(v) for v in e.data.split()] for e in echoes]).T
+    assert np.all(np.abs(now_ns - stamps) < 300_000_000)  # the node's clock is the bag's time
     assert np.all(np.diff(stamps) > 0)
