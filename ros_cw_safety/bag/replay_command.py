@@ -229,13 +229,21 @@ class RclpySink:
         return out
 
 
+MATCH_SETTLE_S = 0.25
+
+
 def _wait_for_subscribers(sink: RclpySink, timeout_s: float) -> list[str]:
     """Wait until every publisher has a subscriber; return the topics still without one."""
     deadline = time.monotonic() + timeout_s
     while True:
         lonely = [p.topic_name for p in sink.publishers.values()
                   if p.get_subscription_count() == 0]
-        if not lonely or time.monotonic() >= deadline:
+        if not lonely:
+            # Our side of a match comes first; a best-effort sample sent before the subscriber
+            # has matched us back is lost on its side. Discovery completes both within ms.
+            time.sleep(MATCH_SETTLE_S)
+            return lonely
+        if time.monotonic() >= deadline:
             return lonely
         time.sleep(0.02)
 

@@ -125,17 +125,29 @@ def test_a_recorded_run_replays_with_the_same_stamps_and_ids(ros_env, probe, pro
                        'velodyne_points', 'alerts', '--out', str(bag)],
                       ros_env, tmp_path / 'record.log', 'record')
     processes.append(rec)
+    health = probe.subscribe('/diagnostics', DiagnosticArray)
+
+    def recorder_values() -> dict:
+        for arr in reversed(list(health)):
+            for st in arr.status:
+                if st.hardware_id == 'recorder':
+                    return values_dict(st)
+        return {}
+
     points_pub = probe.publisher('/velodyne_points', PointCloud2, SENSOR_QOS)
     alerts_pub = probe.publisher('/alerts', DiagnosticArray, RELIABLE_QOS)
     probe.wait_for_subscribers(points_pub, 1, 15.0)
     probe.wait_for_subscribers(alerts_pub, 1, 15.0)
+    # The recorder subscribes once it has discovered a publisher, so its readers know ours: a
+    # best-effort cloud sent before that would be lost on the recorder's side of the match.
+    wait_until(lambda: recorder_values().get('topics') == '2', 15.0, 'recorder on both topics')
     t0 = 1_690_000_000_000_000_000
     stamps = [t0 + i * 100_000_000 for i in range(20)]
     for i, s in enumerate(stamps):
         points_pub.publish(_cloud(i, s))
         alerts_pub.publish(_alert(i, s))
-        time.sleep(0.02)
-    time.sleep(0.5)
+        time.sleep(0.02)  # pacing of a sensor stream, not a wait for a result
+    wait_until(lambda: recorder_values().get('written') == '40', 15.0, 'all 40 messages written')
     rec.stop()
     out = rec.log_path.read_text()
     assert rec.proc.returncode == 0, out
