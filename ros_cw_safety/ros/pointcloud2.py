@@ -11,24 +11,20 @@ import array
 import sys
 
 import numpy as np
+from ros_cw_safety.points import (
+    POINTFIELD_TYPES,
+    PointCloudFormatError,
+    dtype_from_fields,
+    points_from_buffer,
+)
 from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import Header
 
-_NP_TO_PF = {
-    np.dtype('int8'): PointField.INT8,
-    np.dtype('uint8'): PointField.UINT8,
-    np.dtype('int16'): PointField.INT16,
-    np.dtype('uint16'): PointField.UINT16,
-    np.dtype('int32'): PointField.INT32,
-    np.dtype('uint32'): PointField.UINT32,
-    np.dtype('float32'): PointField.FLOAT32,
-    np.dtype('float64'): PointField.FLOAT64,
-}
-_PF_TO_NP = {v: k for k, v in _NP_TO_PF.items()}
+# numpy type -> PointField datatype: the inverse of the one pure table (sensor_msgs constants).
+_NP_TO_PF = {np_type: datatype for datatype, np_type in POINTFIELD_TYPES.items()}
 
-
-class PointCloudFormatError(ValueError):
-    """A PointCloud2 whose fields or sizes cannot be read as a structured array."""
+# PointCloudFormatError and dtype_from_fields live in the pure points module; kept importable here.
+__all__ = ['PointCloudFormatError', 'dtype_from_fields', 'fields_from_dtype', 'from_msg', 'to_msg']
 
 
 def fields_from_dtype(dtype: np.dtype) -> list[PointField]:
@@ -41,26 +37,6 @@ def fields_from_dtype(dtype: np.dtype) -> list[PointField]:
             raise PointCloudFormatError(f'field {name}: dtype {sub} has no PointField type')
         fields.append(PointField(name=name, offset=offset, datatype=_NP_TO_PF[base], count=1))
     return fields
-
-
-def dtype_from_fields(fields: list[PointField], point_step: int, big_endian: bool) -> np.dtype:
-    """Structured dtype described by PointFields (count > 1 becomes a sub-array)."""
-    order = '>' if big_endian else '<'
-    names, formats, offsets = [], [], []
-    for f in fields:
-        if f.datatype not in _PF_TO_NP:
-            msg = f'field {f.name}: unknown PointField datatype {f.datatype}'
-            raise PointCloudFormatError(msg)
-        base = _PF_TO_NP[f.datatype].newbyteorder(order)
-        names.append(f.name)
-        formats.append(base if f.count <= 1 else (base, (f.count,)))
-        offsets.append(f.offset)
-    try:
-        return np.dtype(
-            {'names': names, 'formats': formats, 'offsets': offsets, 'itemsize': point_step}
-        )
-    except ValueError as err:
-        raise PointCloudFormatError(f'fields do not fit point_step {point_step}: {err}') from err
 
 
 def to_msg(points: np.ndarray, header: Header) -> PointCloud2:
@@ -85,14 +61,5 @@ def to_msg(points: np.ndarray, header: Header) -> PointCloud2:
 
 def from_msg(msg: PointCloud2) -> np.ndarray:
     """Structured array view of a PointCloud2's data (no copy; read-only)."""
-    dtype = dtype_from_fields(list(msg.fields), msg.point_step, msg.is_bigendian)
-    n = msg.width * msg.height
-    data = msg.data
-    raw = np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data
-    if raw.size < n * msg.point_step:
-        need = n * msg.point_step
-        raise PointCloudFormatError(f'data holds {raw.size} bytes, {n} points need {need}')
-    if msg.row_step and msg.height > 1 and msg.row_step != msg.width * msg.point_step:
-        rows = raw[: msg.height * msg.row_step].reshape(msg.height, msg.row_step)
-        raw = np.ascontiguousarray(rows[:, : msg.width * msg.point_step]).reshape(-1)
-    return np.frombuffer(raw, dtype=dtype, count=n)
+    dtype = dtype_from_fields(msg.fields, msg.point_step, msg.is_bigendian)
+    return points_from_buffer(msg.data, dtype, msg.width, msg.height, msg.row_step)
