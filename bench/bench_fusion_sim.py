@@ -9,7 +9,8 @@ position; a new id after longer gaps), with centroid noise; the advertisements g
 scanner's own :class:`SightingProcessor` (iBeacon parsing, registry, TxPower) into
 :class:`IdentityFusion`, exactly as the nodes chain them. Scored like the scorecard
 (``evaluation.scorecard.score_identity``): per worker from its first tracked revolution,
-accuracy after 15 s (correct share of tracked time; ``precision``: of MATCHED time), time to
+accuracy after 15 s of co-observation of each (worker, track) pair (correct share of tracked
+time; ``precision``: of MATCHED time; also from 15 s after the worker was first tracked), time to
 first correct label (never correct: its whole tracked time), label flips, and the seconds an
 untagged person carried a worker's name.
 
@@ -84,7 +85,8 @@ def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
     first_right: dict[str, int] = {}
     last_obs: dict[str, int] = {}
     last_label: dict[str, str] = {}
-    n = ok = matched = matched_ok = flips = 0
+    coobserved: dict[tuple[str, int], float] = {}  # (worker, track) -> seconds together
+    n = ok = matched = matched_ok = flips = n_seen = ok_seen = 0
     untagged_named_s = 0.0
     wrong: dict[str, float] = {}
     secs = 0.0
@@ -135,15 +137,20 @@ def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
                 if last_label.get(oid) and last_label[oid] != carried:
                     flips += 1
                 last_label[oid] = carried
-            if (stamp - first_seen[oid]) * 1e-9 >= 15.0:
+            co = coobserved[(oid, tid)] = coobserved.get((oid, tid), 0.0) + 0.1
+            if co >= 15.0:
                 n += 1
                 ok += right
                 matched += bool(carried)
                 matched_ok += right
+            if (stamp - first_seen[oid]) * 1e-9 >= 15.0:
+                n_seen += 1
+                ok_seen += right
     ttfc = {w: (first_right[w] - first_seen[w]) * 1e-9 for w in first_right}
     ttfc.update({w: (last_obs[w] - first_seen[w]) * 1e-9 + 0.1 for w in first_seen
                  if w not in first_right})
     return {'accuracy': ok / n if n else float('nan'),
+            'accuracy_after_first_seen': ok_seen / n_seen if n_seen else float('nan'),
             'precision': matched_ok / matched if matched else float('nan'),
             'ttfc': ttfc, 'flips': flips, 'untagged_named_s': untagged_named_s,
             'wrong_s': {k: round(v, 1) for k, v in wrong.items()},
@@ -167,12 +174,13 @@ def main() -> int:
     cfg = FusionConfig(**{k: type(getattr(FusionConfig(), k))(v) for k, v in (
         kv.split('=', 1) for kv in args.set)})
     for name in args.scenarios:
-        accs, precs, ttfcs, flips, named, never, ms = [], [], [], 0, 0.0, [], []
+        accs, seen, precs, ttfcs, flips, named, never, ms = [], [], [], [], 0, 0.0, [], []
         for sd in args.seeds:
             seed = None if sd == 'none' else int(sd)
             data = streams(name, seed, args.vis_every, not args.no_cache)
             r = run(data, cfg, args.coast_s, args.track_sigma_m, seed or 0)
             accs.append(r['accuracy'])
+            seen.append(r['accuracy_after_first_seen'])
             precs.append(r['precision'])
             ttfcs += list(r['ttfc'].values())
             flips += r['flips']
@@ -184,7 +192,8 @@ def main() -> int:
                     f'{w}={v:.1f}' for w, v in sorted(r['ttfc'].items()))
                       + f' wrong_s={r["wrong_s"]}')
         print(f'{name}: seeds={len(args.seeds)} accuracy={np.nanmean(accs):.3f} '
-              f'(min {np.nanmin(accs):.3f}) precision={np.nanmean(precs):.3f} '
+              f'(min {np.nanmin(accs):.3f}; after first seen {np.nanmean(seen):.3f}) '
+              f'precision={np.nanmean(precs):.3f} '
               f'ttfc_median={np.median(ttfcs):.1f}s flips={flips} '
               f'untagged_named_s={named:.1f} never_correct={never} '
               f'update_ms={np.mean(ms):.2f}', flush=True)

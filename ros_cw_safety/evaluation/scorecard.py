@@ -568,7 +568,11 @@ def score_identity(truth: Truth, gt: _GroundTruth, rec: Recording, assoc: _Assoc
     first_right: dict[str, int] = {}
     last_seen: dict[str, int] = {}
     last_label: dict[str, str] = {}
-    n = ok = n_all = ok_all = labelled = labelled_ok = 0
+    # (worker, track) -> seconds co-observed: a label is judged once its track and the
+    # worker's beacon were seen together for identity_warmup_s (the definition); a
+    # new track after an occlusion starts again, wall time since first sight does not count.
+    coobserved: dict[tuple[str, int], float] = {}
+    n = ok = n_all = ok_all = labelled = labelled_ok = n_seen = ok_seen = 0
     flips = 0
     untagged_labelled_s = 0.0
     for i in sorted(assoc.frames):
@@ -600,9 +604,13 @@ def score_identity(truth: Truth, gt: _GroundTruth, rec: Recording, assoc: _Assoc
                 if last_label.get(oid) and last_label[oid] != carried:
                     flips += 1
                 last_label[oid] = carried
-            if (stamp - first_seen[oid]) / 1e9 >= cfg.identity_warmup_s:
+            co = coobserved[(oid, hid)] = coobserved.get((oid, hid), 0.0) + dt_s
+            if co >= cfg.identity_warmup_s:
                 n += 1
                 ok += right
+            if (stamp - first_seen[oid]) / 1e9 >= cfg.identity_warmup_s:
+                n_seen += 1
+                ok_seen += right
     ttfc = [(first_right[w] - first_seen[w]) / 1e9 for w in first_right]
     # A worker never labelled right counts with its whole observed time (a lower bound).
     never = [w for w in first_seen if w not in first_right]
@@ -611,6 +619,9 @@ def score_identity(truth: Truth, gt: _GroundTruth, rec: Recording, assoc: _Assoc
         'accuracy': _ratio(ok, n),
         'time_to_first_correct_s_median': float(np.median(ttfc_all)) if ttfc_all else None,
         'accuracy_including_warmup': _ratio(ok_all, n_all),
+        # the former definition: every revolution from identity_warmup_s after the worker
+        # was first tracked, whichever track carries it then
+        'accuracy_after_first_seen': _ratio(ok_seen, n_seen),
         'label_precision': _ratio(labelled_ok, labelled),
         'label_flips': flips,
         'workers_scored': len(first_seen),

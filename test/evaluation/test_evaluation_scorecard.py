@@ -197,6 +197,28 @@ def test_untagged_person_labelled_with_a_name_is_counted() -> None:
     assert rep['identity']['accuracy'] == 1.0  # tagged workers are still right
 
 
+def test_identity_accuracy_counts_from_15_s_of_co_observation_of_each_track() -> None:
+    # 30 s; at 10 s the tracker re-creates both tracks with new ids and fusion names them
+    # only 12 s later: that is within the new tracks' 15 s of co-observation, so accuracy
+    # is still 1.0 (the former first-seen definition counted the 12 s as wrong).
+    truth = make_truth(n_revs=300)
+    rec = perfect_recording(truth)
+    for r, (m_t, m_i) in enumerate(zip(rec.topic(sc.T_TRACKS), rec.topic(sc.T_IDENTIFIED),
+                                       strict=True)):
+        for d in (*m_t.items, *m_i.items):
+            if r >= 100:
+                d['id'] = str(int(d['id']) + 10)
+                d['name'] = f'track/{d["id"]}'
+        for d in m_i.items:
+            if 100 <= r < 220:
+                d.update(identity='AMBIGUOUS', worker_id='')
+    rep = sc.score(truth, rec)
+    assert rep['identity']['accuracy'] == 1.0
+    # from 15 s after first seen: 150 revolutions per worker, 70 of them unnamed
+    assert rep['identity']['accuracy_after_first_seen'] == pytest.approx(80 / 150)
+    assert rep['identity']['time_to_first_correct_s_median'] == 0.0
+
+
 def test_late_alerts_report_their_latency() -> None:
     truth = make_truth()
     rep = sc.score(truth, perfect_recording(truth, alert_delay_revs=3))
