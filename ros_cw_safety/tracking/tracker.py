@@ -108,6 +108,7 @@ class TrackerCounters:
     tracks_born: int = 0
     tracks_deleted: int = 0
     reidentified: int = 0
+    reid_undone: int = 0
     extra: dict[str, int] = field(default_factory=dict)
 
 
@@ -222,6 +223,9 @@ class Tracker:
         self._s = self._empty_state(0)
         self._trails: list[deque] = []
         self._lost: list[dict] = []  # deleted confirmed worker tracks, for re-identification
+        # Re-identifications on probation: track id -> (the lost record, the track's own id
+        # and birth stamp), undone when the class vote leaves worker within the probation.
+        self._provisional: dict[int, tuple[dict, int, int]] = {}
         self._last_ns: int | None = None
 
     def _empty_state(self, n: int) -> dict[str, np.ndarray]:
@@ -236,6 +240,8 @@ class Tracker:
             'standing': np.zeros(n), 'confirmed': np.zeros(n, bool),
             'occluded': np.zeros(n, bool), 'moving': np.zeros(n, bool),
             'sitting': np.zeros(n, bool),
+            'was_worker': np.zeros(n, bool),  # has been a confirmed worker (re-id done once)
+            'reid_ns': np.zeros(n, np.int64),  # stamp of a re-identification on probation
         }
 
     def reset(self) -> None:
@@ -325,6 +331,8 @@ class Tracker:
             self._kalman_update(ti, z[di] - self._x[ti, 2:] * scan_dt[di, None])
             self._observe(ti, xyz[di, 2], size[di], height[di], z[di], det_class[di],
                           stamp_ns, dt)
+        if self._provisional:
+            self._probation(stamp_ns)
         self._miss(~matched)
         unmatched = np.ones(len(dets), dtype=bool)
         unmatched[di] = False
@@ -411,6 +419,9 @@ class Tracker:
         if keep.all():
             return
         self.counters.tracks_deleted += int((~keep).sum())
+        if self._provisional:
+            for tid in self._s['id'][~keep].tolist():
+                self._provisional.pop(tid, None)
         self._x, self._p = self._x[keep], self._p[keep]
         self._s = {k: v[keep] for k, v in self._s.items()}
         self._trails = [t for t, k in zip(self._trails, keep.tolist(), strict=True) if k]
@@ -429,9 +440,30 @@ class Tracker:
         if best is None:
             return
         lost = self._lost.pop(best)
+        if c.reid_probation_s > 0.0:
+            self._provisional[lost['id']] = (lost, int(st['id'][i]), int(st['born_ns'][i]))
+            st['reid_ns'][i] = stamp_ns
         st['id'][i], st['born_ns'][i] = lost['id'], lost['born_ns']
         st['standing'][i] = max(st['standing'][i], lost['standing'])
         self.counters.reidentified += 1
+
+    def _probation(self, stamp_ns: int) -> None:
+        # A re-identified track that stops being a worker within the probation was not that
+        # worker: it takes its own id back and the lost worker's id waits again.
+        st = self._s
+        probation_ns = round(self.config.reid_probation_s * 1e9)
+        for i in np.flatnonzero(st['reid_ns'] > 0).tolist():
+            tid = int(st['id'][i])
+            if st['klass'][i] != CLASS_WORKER:
+                lost, own_id, own_born = self._provisional.pop(tid)
+                st['id'][i], st['born_ns'][i] = own_id, own_born
+                self._lost.append(lost)
+                self.counters.reid_undone += 1
+            elif stamp_ns - st['reid_ns'][i] > probation_ns:
+                self._provisional.pop(tid, None)
+            else:
+                continue
+            st['reid_ns'][i] = 0
 
     def _associate(self, z: np.ndarray, stamp_ns: int) -> tuple[np.ndarray, np.ndarray]:
         n, m = len(self._x), len(z)
@@ -529,13 +561,17 @@ class Tracker:
         st['z'][ti] += a * (zc - st['z'][ti])
         st['height'][ti] += a * (height - st['height'][ti])
         newly = ~st['confirmed'][ti] & (np.bitwise_count(st['window'][ti]) >= c.confirm_hits)
-        if newly.any():
-            rows = ti[newly]
-            st['confirmed'][rows] = True
-            if self._lost:
-                for i in rows[st['klass'][rows] == CLASS_WORKER].tolist():
-                    if self._lost:
-                        self._reidentify(i, stamp_ns)
+        st['confirmed'][ti[newly]] = True
+        # Re-identification once, when a confirmed track first is a worker: at confirmation,
+        # or later when its vote turns to worker (a crouching worker is first labelled other).
+        worker = ti[st['confirmed'][ti] & (st['klass'][ti] == CLASS_WORKER)]
+        first = worker[~st['was_worker'][worker]]
+        if len(first):
+            st['was_worker'][first] = True
+            for i in first.tolist():
+                if not self._lost:
+                    break
+                self._reidentify(i, stamp_ns)
 
     def _miss(self, unmatched: np.ndarray) -> None:
         if not unmatched.any():

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from ros_cw_safety.contract import CLASS_OTHER, CLASS_STATIC, CLASS_WORKER
 from ros_cw_safety.tracking import Tracker, TrackerConfig
 from ros_cw_safety.tracking.tracker import scan_fraction, scan_time_poses
 from tracking_synthetic import candidates, stamp, to_sensor, yaw_pose
@@ -86,3 +87,42 @@ def test_a_new_worker_beyond_walking_reach_gets_a_new_id_and_reid_can_be_disable
             tracker.update(candidates([]), stamp(k), np.eye(4))
         (other,) = _walk(tracker, far, 60, 5)
         assert other.id != first.id
+
+
+def _hide(tracker: Tracker, k0: int, n: int) -> None:
+    for k in range(k0, k0 + n):
+        tracker.update(candidates([]), stamp(k), np.eye(4))
+
+
+def test_a_machine_part_briefly_labelled_worker_gives_a_lost_workers_id_back() -> None:
+    tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0, reid_probation_s=2.0))
+    (first,) = _walk(tracker, (5.0, 0.0), 0, 10)
+    _hide(tracker, 10, 50)  # deleted after 3 s, kept for re-identification
+    # A part labelled worker for its first revolutions takes the id, then votes static.
+    for k in range(60, 75):
+        klass = CLASS_WORKER if k < 63 else CLASS_STATIC
+        out = tracker.update(candidates([(6.0, 1.0, 1.2, klass)]), stamp(k), np.eye(4))
+        if k == 62:  # confirmed (3 of 5) as a worker
+            assert [(t.id, t.object_class) for t in out] == [(first.id, 'worker')]
+    (part,) = out
+    assert part.object_class == 'static' and part.id != first.id
+    assert tracker.counters.reid_undone == 1
+    # The worker comes back later and still gets its id.
+    rows = [(6.0, 1.0, 1.2, CLASS_STATIC), (4.0, -1.0)]
+    for k in range(75, 80):
+        out = {t.object_class: t for t in tracker.update(candidates(rows), stamp(k), np.eye(4))}
+    assert out['worker'].id == first.id
+
+
+def test_a_track_that_turns_worker_after_confirmation_is_reidentified() -> None:
+    # A crouching worker is first labelled other; the id comes back when the vote turns.
+    tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0))
+    (first,) = _walk(tracker, (5.0, 0.0), 0, 10)
+    _hide(tracker, 10, 50)
+    for k in range(60, 66):
+        out = tracker.update(candidates([(5.5, 0.5, 1.0, CLASS_OTHER)]), stamp(k), np.eye(4))
+    (t,) = out
+    assert t.object_class == 'other' and t.id != first.id
+    for k in range(66, 80):
+        (t,) = tracker.update(candidates([(5.5, 0.5, 1.7)]), stamp(k), np.eye(4))
+    assert t.object_class == 'worker' and t.id == first.id
