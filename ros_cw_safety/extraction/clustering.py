@@ -20,14 +20,19 @@ from ros_cw_safety.extraction.config import ClusteringConfig
 from ros_cw_safety.extraction.range_image import RangeImage
 
 _RING_SPACING_RAD = np.radians(2.0)
-# 13 of the 26 neighbour offsets: each undirected adjacency is found once.
-_HALF_OFFSETS = np.array(
-    [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
-     if (dx, dy, dz) > (0, 0, 0)], dtype=np.int64)
 _FRONT_MIN_LENGTH_M = 1.5
 _ARM_MAX_WIDTH_M = 0.35
 _BITS = 21
 _BIAS = 1 << (_BITS - 1)
+
+
+def _offset_key(off: np.ndarray) -> int:
+    return int((off[0] << (2 * _BITS)) + (off[1] << _BITS) + off[2])
+
+
+# The four neighbour columns (dx, dy) of the half-neighbourhood, at dz = -1, as key offsets.
+_COLUMN_OFFSET_KEYS = tuple(_offset_key(np.array((dx, dy, -1)))
+                            for dx, dy in ((0, 1), (1, -1), (1, 0), (1, 1)))
 
 
 def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
@@ -45,9 +50,10 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
     b = np.asarray(b, dtype=np.int64)
     while a.size:
         la, lb = lab[a], lab[b]
-        differ = la != lb
-        if not np.any(differ):
+        differ = np.flatnonzero(la != lb)
+        if differ.size == 0:
             break
+        # Index arrays, not boolean masks: masked selection is several times slower here.
         a, b, la, lb = a[differ], b[differ], la[differ], lb[differ]
         # lab[x] <= x always holds, so the pointers never cycle.
         np.minimum.at(lab, np.maximum(la, lb), np.minimum(la, lb))
@@ -55,7 +61,7 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
             nxt = lab[lab]
             if np.array_equal(nxt, lab):
                 break
-            lab = nxt
+            lab = nxt[nxt]  # two jumps per test: chains along a wall run hundreds deep
     root = lab == np.arange(n)
     ids = np.cumsum(root) - 1
     return int(root.sum()), ids[lab].astype(np.int32)
@@ -85,8 +91,15 @@ def voxel_keys(xyz: np.ndarray, voxel_size_m: float) -> np.ndarray:
     return (v[:, 0] << (2 * _BITS)) | (v[:, 1] << _BITS) | v[:, 2]
 
 
-def _offset_key(off: np.ndarray) -> int:
-    return int((off[0] << (2 * _BITS)) + (off[1] << _BITS) + off[2])
+def _sorted_positions(needles: np.ndarray, keys: np.ndarray, ar: np.ndarray) -> np.ndarray:
+    """
+    ``np.searchsorted(keys, needles)`` for sorted needles, by a merge (twice as fast).
+
+    A stable sort of the two sorted runs is one merge; needles placed first come before equal
+    keys, and their merged positions in order, less their own ranks, count the keys before.
+    """
+    order = np.argsort(np.concatenate([needles, keys]), kind='stable')
+    return np.flatnonzero(order < needles.shape[0]) - ar
 
 
 def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
@@ -103,40 +116,44 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     rows, cols = [], []
     # The 13 half-neighbourhood offsets: (0, 0, +1) is the next key when present; the other
     # twelve are 4 columns x dz in (-1, 0, +1), and keys of one column are consecutive in the
-    # sorted order, so one searchsorted per column finds all three.
+    # sorted order, so one position per column finds all three.
     if nv > 1:
         up = np.flatnonzero(ukeys[1:] == ukeys[:-1] + 1)
         rows.append(up)
         cols.append(up + 1)
-    for dx, dy in ((0, 1), (1, -1), (1, 0), (1, 1)):
-        base = ukeys + _offset_key(np.array((dx, dy, -1)))
-        pos = np.searchsorted(ukeys, base)
+    pad = np.concatenate([ukeys, np.full(3, np.iinfo(np.int64).max)])
+    ar = np.arange(nv)
+    for off in _COLUMN_OFFSET_KEYS:
+        base = ukeys + off
+        pos = _sorted_positions(base, ukeys, ar)
         for j in range(3):
-            p = np.minimum(pos + j, nv - 1)
-            d = ukeys[p] - base
-            hit = np.flatnonzero((d >= 0) & (d <= 2) & (pos + j < nv))
+            p = pos + j
+            # 0 <= key - base <= 2, as one unsigned comparison.
+            hit = np.flatnonzero((pad[p] - base).view(np.uint64) <= 2)
             if hit.size:
                 rows.append(hit)
                 cols.append(p[hit])
     if cfg.vertical_gap_factor > 0.0:
         # Range-image pass: the pixel one ring up in the same column.
-        local = np.full(select.shape[0], -1, dtype=np.int32)
-        local[idx] = np.arange(idx.size, dtype=np.int32)
-        # The pixel one ring up, for the selected points only.
-        rows_up = ri.row[idx].astype(np.int32) + 1
-        up = np.full(idx.size, -1, dtype=np.int32)
-        inside = rows_up < 16
-        up[inside] = ri.index[rows_up[inside], ri.col[idx[inside]]]
-        ok = up >= 0
-        up_local = np.where(ok, local[np.where(ok, up, 0)], -1)
-        ok = up_local >= 0
-        if np.any(ok):
-            a = np.flatnonzero(ok)
+        local = np.full(select.shape[0] + 1, -1, dtype=np.int64)
+        local[idx] = np.arange(idx.size)
+        # The pixel one ring up, for the selected points only (-1, no return: local[-1]).
+        w = ri.width
+        pix = ri.pixel[idx] + w
+        flat = ri.index.reshape(-1)
+        up = flat[np.minimum(pix, flat.shape[0] - 1)]
+        up[pix >= flat.shape[0]] = -1
+        up_local = local[up]
+        a = np.flatnonzero(up_local >= 0)
+        if a.size:
             b = up_local[a]
-            pa, pb = xyz[idx[a]], xyz[idx[b]]
-            gap = np.linalg.norm(pa - pb, axis=1)
-            rng = np.linalg.norm(pa, axis=1)
-            link = gap <= cfg.vertical_gap_factor * _RING_SPACING_RAD * rng + cfg.voxel_size_m
+            pa, pb = np.take(xyz, idx[a], axis=0), np.take(xyz, idx[b], axis=0)
+            # Squared norms by columns (row-wise reductions of (n, 3) are slow).
+            d = pa - pb
+            gap2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
+            rng = np.sqrt(pa[:, 0] * pa[:, 0] + pa[:, 1] * pa[:, 1] + pa[:, 2] * pa[:, 2])
+            lim = cfg.vertical_gap_factor * _RING_SPACING_RAD * rng + cfg.voxel_size_m
+            link = np.flatnonzero(gap2 <= lim * lim)
             rows.append(inverse[a[link]])
             cols.append(inverse[b[link]])
     if rows:

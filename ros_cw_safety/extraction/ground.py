@@ -70,7 +70,7 @@ class GroundResult:
     Per point (N,): ``is_ground`` bool, ``noise`` bool (far below the local ground),
     ``vertical`` bool (on a steep range-image segment), ``height_m`` float32 (along the
     major-plane normal), ``above_ground_m`` float32 (height above the local ground), ``cell``
-    int32. Per cell: ``cell_ground_m`` (R*S,) float32, local ground height (filled under
+    int64. Per cell: ``cell_ground_m`` (R*S,) float32, local ground height (filled under
     objects from the nearest ground cell of the sector). ``plane`` is the major plane;
     ``plane_fitted`` False when the revolution did not support a fit (the prior was used).
     """
@@ -110,17 +110,47 @@ class PolarGrid:
                             (around // self.sectors) * self.sectors
                             + (around % self.sectors + 1) % self.sectors]),
         )
+        # The four neighbours of each cell (out, in, left, right; out/in clamped at the edge).
+        ring, sec = k // self.sectors, k % self.sectors
+        s = self.sectors
+        self.neighbours = (np.minimum(ring + 1, self.rings - 1) * s + sec,
+                           np.maximum(ring - 1, 0) * s + sec,
+                           ring * s + (sec + 1) % s, ring * s + (sec - 1) % s)
+        # Ring look-up table (searchsorted over the edges is 20x slower per point): bins of
+        # half the narrowest ring hold at most one edge, so the bin's ring, corrected by one
+        # comparison either way, is the exact ring.
+        e = self.edges
+        self._lo = np.concatenate([[-np.inf], e[1:-1]]).astype(np.float32)
+        self._hi = np.concatenate([e[1:-1], [np.inf]]).astype(np.float32)
+        q = float(np.min(np.diff(e.astype(np.float64)))) / 2.0
+        n_bins = int(np.ceil(float(e[-1]) / q)) + 2 if q > 0 else 1 << 30
+        self._lut = None
+        if n_bins <= 1 << 16:
+            lower = (np.arange(n_bins) * q).astype(np.float32)
+            self._lut = np.clip(np.searchsorted(e, lower, side='right') - 1, 0,
+                                self.rings - 1).astype(np.int64)
+            self._inv_q = np.float32(1.0 / q)
 
     def cells(self, range_xy: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
-        """Cell (N,) int32 of points by horizontal range and azimuth (rad)."""
-        ring = np.searchsorted(self.edges, range_xy, side='right').astype(np.int32) - 1
-        np.clip(ring, 0, self.rings - 1, out=ring)
-        sector = ((azimuth * (self.sectors / (2.0 * np.pi))).astype(np.int32)) % self.sectors
+        """Cell (N,) int64 of points by horizontal range (>= 0) and azimuth (rad)."""
+        if self._lut is None:
+            ring = np.searchsorted(self.edges, range_xy, side='right').astype(np.int64) - 1
+            np.clip(ring, 0, self.rings - 1, out=ring)
+        else:
+            b = (range_xy * self._inv_q).astype(np.int64)
+            np.minimum(b, self._lut.shape[0] - 1, out=b)
+            ring = self._lut[b]
+            ring += range_xy >= self._hi[ring]
+            ring -= range_xy < self._lo[ring]
+        # Truncation towards zero, negative sectors wrapped (an add, not an integer modulo).
+        sector = (azimuth * (self.sectors / (2.0 * np.pi))).astype(np.int64)
+        sector += (sector < 0) * self.sectors
         return ring * self.sectors + sector
 
     def cell_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Cell of horizontal positions."""
-        return self.cells(np.hypot(x, y), np.arctan2(y, x))
+        x, y = np.asarray(x), np.asarray(y)
+        return self.cells(np.sqrt(x * x + y * y), np.arctan2(y, x))
 
 
 def _cell_planes(cell: np.ndarray, x: np.ndarray, y: np.ndarray, h: np.ndarray, n_cells: int,
@@ -259,7 +289,7 @@ class GroundEstimator:
         # On the dense 16 x W image (one point per pixel; dual pairs share their pixel's flag).
         idx = ri.index
         have = idx >= 0
-        j = np.where(have, idx, 0)
+        j = np.maximum(idx, 0)
         # Pixels of one column share their azimuth (to a column width): the horizontal
         # distance between them is the difference of their horizontal ranges.
         hi, ri_ = h[j], ri.range_xy_m[j] * np.float32(self._tan_vertical)
@@ -269,21 +299,18 @@ class GroundEstimator:
         steep = seg & (adz > np.abs(ri_[1:] - ri_[:-1])) & (adz > 0.05)
         flat = seg & ~steep
         rows, w = idx.shape
-        steep_dn = np.zeros((rows, w), dtype=bool)
-        steep_dn[1:] = steep & (dz > 0)  # this pixel is the upper end
-        flat_dn = np.zeros((rows, w), dtype=bool)
-        flat_dn[1:] = flat
-        steep_up = np.zeros((rows, w), dtype=bool)
-        steep_up[:-1] = steep
+        pix = np.zeros((rows, w), dtype=bool)
         # Upper end of a steep segment, or a lower end that nothing flat supports.
-        pix = steep_dn | (steep_up & ~flat_dn)
+        pix[1:] = steep & (dz > 0)
+        pix[1:-1] |= steep[1:] & ~flat[:-1]
+        pix[0] |= steep[0]
         # A point standing over a lower one two or three rings down in its column is on an
         # object too, even when the segment to the ring just below is flat (a crouching
         # person's back, the top of a box): a vertical extent in one column is not ground.
         for g in (2, 3):
             dz = hi[g:] - hi[:-g]
             pix[g:] |= have[g:] & have[:-g] & (dz > np.abs(ri_[g:] - ri_[:-g])) & (dz > 0.15)
-        return pix[ri.row, ri.col]
+        return pix.reshape(-1)[ri.pixel]
 
     # --- 3./4. local ground ----------------------------------------------------------------------
     def estimate(self, xyz: np.ndarray, ri: RangeImage) -> GroundResult:
@@ -296,8 +323,10 @@ class GroundEstimator:
         plane, fitted, n_in = self.fit_plane(xyz, valid)
         if fitted:
             self._plane = plane
-        xyz_clean = np.where(valid[:, None], xyz, 0.0).astype(np.float32, copy=False)
-        h = plane.height(xyz_clean).astype(np.float32)
+        # NaN/inf points (rare) are zeroed so that no arithmetic below meets them.
+        xyz_clean = xyz if ri.n_bad == 0 else \
+            np.where(ri.finite[:, None], xyz, 0.0).astype(np.float32, copy=False)
+        h = plane.height(xyz_clean).astype(np.float32, copy=False)
         x, y = xyz_clean[:, 0], xyz_clean[:, 1]
         cell = grid.cells(ri.range_xy_m, ri.azimuth_rad)
         if not np.any(valid):
@@ -311,14 +340,14 @@ class GroundEstimator:
         xv, yv, hv = x[vi], y[vi], h[vi]
         zmin = np.full(nc, np.inf, dtype=np.float32)
         np.minimum.at(zmin, c, hv)
-        seed = hv < zmin[c] + np.float32(cfg.seed_band_m)
+        seed = np.flatnonzero(hv < zmin[c] + np.float32(cfg.seed_band_m))
         cnt, mx, my, mz, a, b, rms = _cell_planes(c[seed], xv[seed], yv[seed], hv[seed], nc,
                                                   cfg.slope_regularisation)
         mx, my, mz, a, b = (v.astype(np.float32) for v in (mx, my, mz, a, b))
         flat = (cnt >= 3) & (np.hypot(a, b) <= self._tan_slope) & (rms <= cfg.max_cell_rms_m)
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
-        n_vert = np.bincount(cell[vertical], minlength=nc)
+        n_vert = np.bincount(cell[np.flatnonzero(vertical)], minlength=nc)
         n_all = np.bincount(c, minlength=nc) + n_vert
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
         seed_cell = flat & (mz <= cfg.seed_height_m)
@@ -349,13 +378,13 @@ class GroundEstimator:
         rest = np.flatnonzero(~is_g & (dh <= _NEIGHBOUR_BAND_M))
         if rest.size:
             cr = c[rest]
-            ring, sec = cr // grid.sectors, cr % grid.sectors
-            s = grid.sectors
-            for nb in (np.minimum(ring + 1, grid.rings - 1) * s + sec,
-                       np.maximum(ring - 1, 0) * s + sec,
-                       ring * s + (sec + 1) % s, ring * s + (sec - 1) % s):
-                dn = hv[rest] - _eval(nb, xv[rest], yv[rest], mx, my, mz, a, b)
-                is_g[rest] |= ground_cell[nb] & (np.abs(dn) <= cfg.ground_threshold_m)
+            xr, yr, hr = xv[rest], yv[rest], hv[rest]
+            near = np.zeros(rest.size, dtype=bool)
+            for nbt in grid.neighbours:
+                nb = nbt[cr]
+                dn = hr - _eval(nb, xr, yr, mx, my, mz, a, b)
+                near |= ground_cell[nb] & (np.abs(dn) <= cfg.ground_threshold_m)
+            is_g[rest] |= near
         cell_ground = self._fill(np.where(ground_cell, mz, np.nan))
         g_local = np.where(ground_cell[c], g_own, cell_ground[c])
         above = hv - g_local

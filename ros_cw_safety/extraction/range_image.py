@@ -22,11 +22,12 @@ class RangeImage:
     A revolution projected into the range image.
 
     Per point (N,): ``valid`` (finite and inside the range limits), ``finite``, ``row``
-    (ring, int16),
-    ``col`` (azimuth bin, int32), ``azimuth_rad`` (float32, atan2(y, x)), ``range_xy_m``
-    (horizontal range, float32). Per pixel (16, W): ``index`` (int32 point index, -1 where
-    no return); :func:`record_image` builds the 7D record (16, W, 7) from it. ``n_bad``
-    counts NaN/inf points.
+    (ring, int16), ``col`` (azimuth bin, int32), ``pixel`` (int64 flat pixel, row * W + col;
+    row 0 for invalid points), ``azimuth_rad`` (float32, atan2(y, x)), ``range_xy_m``
+    (horizontal range, float32). Per pixel (16, W): ``index`` (int64 point index, -1 where
+    no return; int64 because gathers by int32 indices are several times slower);
+    :func:`record_image` builds the 7D record (16, W, 7) from it. ``n_bad`` counts NaN/inf
+    points.
     """
 
     valid: np.ndarray
@@ -39,6 +40,7 @@ class RangeImage:
     n_bad: int
     scene: int
     width: int
+    pixel: np.ndarray | None = None
 
 
 def project(
@@ -65,31 +67,38 @@ def project(
     if n_bad:
         x = np.where(finite, x, 0.0).astype(np.float32)
         y = np.where(finite, y, 0.0).astype(np.float32)
-    r_xy = np.hypot(x, y)
-    rng = np.sqrt(r_xy * r_xy + np.where(finite, z, 0.0) ** 2)
+        z = np.where(finite, z, 0.0).astype(np.float32)
+    # sqrt of the squares, not np.hypot (ten times slower on float32 here).
+    r_xy = np.sqrt(x * x + y * y)
+    rng2 = r_xy * r_xy + z * z
     ring = ring.astype(np.int16, copy=False)
-    valid = finite & (rng >= min_range_m) & (rng <= max_range_m) & (ring >= 0) & (ring < LAYERS)
+    valid = finite & (rng2 >= np.float32(min_range_m) ** 2) \
+        & (rng2 <= np.float32(max_range_m) ** 2) & (ring.view(np.uint16) < LAYERS)
     az = np.arctan2(y, x)
-    col = ((az * (width / (2.0 * np.pi))).astype(np.int32)) % width
-    index = np.full((LAYERS, width), -1, dtype=np.int32)
+    # Truncation towards zero, then negative bins wrapped (an add, not an integer modulo).
+    col = (az * np.float32(width / (2.0 * np.pi))).astype(np.int32)
+    col += (col < 0) * np.int32(width)
+    index = np.full((LAYERS, width), -1, dtype=np.int64)
+    flat = index.reshape(-1)
+    all_valid = bool(valid.all())
+    row = ring if all_valid else np.where(valid, ring, 0).astype(np.int16)
+    pixel = row.astype(np.int64) * width + col
     vi = np.flatnonzero(valid)
     if vi.size:
-        rows, cols = ring[vi], col[vi]
-        index[rows, cols] = vi.astype(np.int32)
-        if np.count_nonzero(index >= 0) < 0.9 * vi.size:
+        pix = pixel if all_valid else pixel[vi]
+        flat[pix] = vi
+        if np.count_nonzero(flat >= 0) < 0.9 * vi.size:
             # Many shared pixels: a dual-return revolution. The nearer return of each pair is
             # the one left in the pixel: per-pixel minimum range (no sort of all points).
-            pix = rows.astype(np.int64) * width + cols
             best = np.full(LAYERS * width, np.inf, dtype=np.float32)
-            rv = rng[vi].astype(np.float32)
+            rv = rng2[vi]
             np.minimum.at(best, pix, rv)
-            near = rv <= best[pix]
-            index.reshape(-1)[pix[near]] = vi[near].astype(np.int32)
-    return RangeImage(valid=valid, finite=finite,
-                      row=np.where(valid, ring, 0).astype(np.int16), col=col,
+            near = np.flatnonzero(rv <= best[pix])
+            flat[pix[near]] = vi[near]
+    return RangeImage(valid=valid, finite=finite, row=row, col=col,
                       azimuth_rad=az.astype(np.float32, copy=False),
                       range_xy_m=r_xy.astype(np.float32, copy=False), index=index,
-                      n_bad=n_bad, scene=scene, width=width)
+                      n_bad=n_bad, scene=scene, width=width, pixel=pixel)
 
 
 def neighbour(ri: RangeImage, drow: int) -> np.ndarray:
