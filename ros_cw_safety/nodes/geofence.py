@@ -274,12 +274,12 @@ class GeofenceNode(Node):
             return
         t0 = time.perf_counter()
         self._last_rev_ns = stamp_ns
-        pose = None
+        pose = pose_stamp = None
         if self._odom is not None:
-            _, t, _ = self._odom
+            pose_stamp, t, _ = self._odom
             pose = machine_pose_from_sensor(float(t[0]), float(t[1]), self._sensor_yaw,
                                             self.cfg.machine)
-        step = self.engine.step(stamp_ns, pose, self._named(agents), bucket)
+        step = self.engine.step(stamp_ns, pose, self._named(agents), bucket, pose_stamp)
         self._last_step = step
         self._machine_state = step.machine_state
         self.revolutions += 1

@@ -127,24 +127,32 @@ class MachineState:
         self.swing_rate_rad_s = 0.0
         self.travel_speed_mps = 0.0
 
-    def update(self, stamp_ns: int, pose: MachinePose, bucket: Bucket | None) -> str:
-        """Fold one revolution in; returns operated | stopped."""
+    def update(self, stamp_ns: int, pose: MachinePose, bucket: Bucket | None,
+               pose_stamp_ns: int | None = None) -> str:
+        """
+        Fold one revolution in; returns operated | stopped.
+
+        ``pose_stamp_ns``: the stamp of the odometry the pose came from (default
+        ``stamp_ns``). Rates are taken between distinct odometry samples: a revolution decided
+        before its odometry arrived reuses the last pose, which is no evidence of standing still.
+        """
         cfg = self.cfg
+        ps = stamp_ns if pose_stamp_ns is None else pose_stamp_ns
         if self._last_motion_ns is None:
             # Unknown at start: assume operated (fail safe) until it was still for the hold.
             self._last_motion_ns = stamp_ns
-        moving = False
         if self._prev is not None:
             t0, p0 = self._prev
-            dt = (stamp_ns - t0) * 1e-9
+            dt = (ps - t0) * 1e-9
             if dt > 1e-3:
                 dyaw = math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau)
                 self.swing_rate_rad_s = abs(dyaw) / dt
                 self.travel_speed_mps = math.hypot(pose.x_m - p0.x_m, pose.y_m - p0.y_m) / dt
-                moving = (self.swing_rate_rad_s > cfg.operating_swing_rate_rad_s
-                          or self.travel_speed_mps > cfg.operating_travel_speed_mps)
-            else:
-                moving = False
+                self._prev = (ps, pose)
+        else:
+            self._prev = (ps, pose)
+        moving = (self.swing_rate_rad_s > cfg.operating_swing_rate_rad_s
+                  or self.travel_speed_mps > cfg.operating_travel_speed_mps)
         # Stopped needs evidence: a bucket seen and still. Without a fresh bucket track the
         # front cannot be seen (a fixed scanner sees no swing in its odometry), so the machine
         # counts as operated (fail safe: a worker in the area of a digging machine whose bucket
@@ -152,7 +160,6 @@ class MachineState:
         if bucket is None or math.hypot(bucket.vx_mps, bucket.vy_mps) > \
                 cfg.operating_bucket_speed_mps:
             moving = True
-        self._prev = (stamp_ns, pose)
         if moving:
             self._last_motion_ns = stamp_ns
         return self.state(stamp_ns)
@@ -273,7 +280,9 @@ class GeofenceEngine:
         self._pit_changed = False
         # track id -> [appeared inside the motion area, last seen ns, judged a machine part]
         self._births: dict[int, list] = {}
-        self._prev_pose: tuple[int, MachinePose] | None = None
+        self._prev_pose: tuple[int, MachinePose] | None = None  # odometry stamp, pose
+        self._odom_rate: tuple[int, float] | None = None  # odometry stamp, signed rad/s
+        self.odom_rate_hold_s = 0.5  # a swing rate older than this is not used
         self.swing_rates_rad_s: list[float] = []  # signed: odometry, bucket
 
     # --- zones ---------------------------------------------------------------------------
@@ -308,9 +317,14 @@ class GeofenceEngine:
     # --- one revolution ------------------------------------------------------------------
     def step(
         self, stamp_ns: int, pose: MachinePose | None, agents: list[Agent],
-        bucket: Bucket | None,
+        bucket: Bucket | None, pose_stamp_ns: int | None = None,
     ) -> Step:
-        """Decide every agent's level for the revolution stamped ``stamp_ns``."""
+        """
+        Decide every agent's level for the revolution stamped ``stamp_ns``.
+
+        ``pose_stamp_ns``: stamp of the odometry ``pose`` came from (default ``stamp_ns``);
+        swing and travel rates are measured between distinct odometry stamps.
+        """
         cfg = self.cfg
         out = Step(stamp_ns)
         if bucket is not None and (stamp_ns - bucket.last_seen_ns) * 1e-9 > \
@@ -321,12 +335,12 @@ class GeofenceEngine:
             if r_bucket < cfg.machine.min_reach_m or r_bucket > (
                     cfg.machine.max_reach_m + cfg.machine.bucket_reach_tolerance_m):
                 bucket = None  # self-returns, or a worker beyond the reach classed as bucket
-        self._update_swing_rate(stamp_ns, pose, bucket)
+        self._update_swing_rate(stamp_ns, pose, bucket, pose_stamp_ns)
         self.bucket = bucket
         moved = pose is not None and (self.pose is None or pose != self.pose)
         self.pose = pose
         if pose is not None:
-            out.machine_state = self.machine.update(stamp_ns, pose, bucket)
+            out.machine_state = self.machine.update(stamp_ns, pose, bucket, pose_stamp_ns)
             if self.swept is not None:
                 before = self.swept.polygon
                 after = self.swept.update(stamp_ns, pose, (bucket.x_m, bucket.y_m)
@@ -385,22 +399,36 @@ class GeofenceEngine:
 
     # --- machine parts seen as workers --------------------------------------------------
     def _update_swing_rate(self, stamp_ns: int, pose: MachinePose | None,
-                           bucket: Bucket | None) -> None:
-        """Signed swing rates (rad/s): from odometry, and the bucket's turn about the centre."""
+                           bucket: Bucket | None, pose_stamp_ns: int | None = None) -> None:
+        """
+        Signed swing rates (rad/s): from odometry, and the bucket's turn about the centre.
+
+        The odometry rate is taken between distinct odometry stamps and kept while no newer
+        odometry arrived (up to ``odom_rate_hold_s``): the tracks of a revolution often arrive
+        before its odometry, and the pose repeated from the previous revolution measured a
+        swing of 0 rad/s, so a bucket ghost seen as a worker passed for a person standing still
+        (backhoe_swing, one false DANGER).
+        """
         self.swing_rates_rad_s = []
-        if pose is not None and self._prev_pose is not None:
-            t0, p0 = self._prev_pose
-            dt = (stamp_ns - t0) * 1e-9
-            if dt > 1e-3:
-                self.swing_rates_rad_s.append(
-                    math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau) / dt)
+        ps = stamp_ns if pose_stamp_ns is None else pose_stamp_ns
+        if pose is not None:
+            if self._prev_pose is not None:
+                t0, p0 = self._prev_pose
+                dt = (ps - t0) * 1e-9
+                if dt > 1e-3:
+                    self._odom_rate = (ps, math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau)
+                                       / dt)
+                    self._prev_pose = (ps, pose)
+            else:
+                self._prev_pose = (ps, pose)
+            if self._odom_rate is not None and \
+                    (stamp_ns - self._odom_rate[0]) * 1e-9 <= self.odom_rate_hold_s:
+                self.swing_rates_rad_s.append(self._odom_rate[1])
         if pose is not None and bucket is not None:
             rx, ry = bucket.x_m - pose.x_m, bucket.y_m - pose.y_m
             r2 = rx * rx + ry * ry
             if r2 > 1e-6:
                 self.swing_rates_rad_s.append((rx * bucket.vy_mps - ry * bucket.vx_mps) / r2)
-        if pose is not None:
-            self._prev_pose = (stamp_ns, pose)
 
     def _note_births(self, stamp_ns: int, agents: list[Agent]) -> None:
         """Remember where each worker track was first seen: inside the motion area or not."""

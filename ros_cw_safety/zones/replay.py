@@ -96,14 +96,14 @@ def replay(rec: sc.Recording, cfg: GeofenceConfig,
                   + [(m.recv_ns, 1, m) for m in rec.topic(sc.T_TRACKS)], key=lambda x: x[:2])
     out = sc.Recording(dict(rec.messages), list(rec.nodes), dict(rec.cpu_s), dict(rec.meta))
     out.messages[sc.T_ALERTS], out.messages[sc.T_ACTIVITIES] = [], []
-    odom = None
+    odom, odom_stamp = None, None
     last = 0
     door_state = {d.name: 'unknown' for d in site.doors}
     door_events = list(doors or [])
     for recv, kind, m in msgs:
         if kind == 0:
             if m.items:
-                odom = m.items[0]
+                odom, odom_stamp = m.items[0], m.stamp_ns
             continue
         if m.stamp_ns <= last:
             continue
@@ -115,7 +115,7 @@ def replay(rec: sc.Recording, cfg: GeofenceConfig,
         if odom is not None:
             pose = machine_pose_from_sensor(float(odom['x']), float(odom['y']),
                                             float(odom['yaw']), cfg.machine)
-        step = engine.step(m.stamp_ns, pose, parsed.agents, parsed.bucket)
+        step = engine.step(m.stamp_ns, pose, parsed.agents, parsed.bucket, odom_stamp)
         items = [{'name': c.OVERALL_STATUS_NAME, 'level': step.level}]
         items += [{'name': f'agent/{a.agent.track_id}', 'track_id': a.agent.track_id,
                    'level': a.level, 'zone': a.zone, 'x_m': a.agent.x_m, 'y_m': a.agent.y_m}

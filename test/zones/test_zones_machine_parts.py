@@ -147,3 +147,43 @@ def test_fixed_scanner_takes_the_arm_heading_from_the_bucket() -> None:
         agents = [] if k < 3 else [Agent(60, 0.0, 3.0, -OMEGA * 3.0, 0.0)]
         level = engine.step(k * REV, pose, agents, bucket).level
     assert level == 'DANGER'
+
+
+def test_bucket_ghost_is_filtered_when_the_revolution_is_decided_before_its_odometry() -> None:
+    # backhoe_swing: the tracks of a revolution often arrive before its odometry, so the
+    # engine gets the previous revolution's pose again. The swing rate must come from distinct
+    # odometry stamps: measured between revolutions it read 0 rad/s on the repeated pose, and
+    # the lifted bucket, classed worker for two revolutions at 3 m, was DANGER (1 false event).
+    engine = GeofenceEngine(CFG, SITE)
+    for k in range(5):
+        engine.step(k * REV, _pose(k), [], None, pose_stamp_ns=k * REV)
+    late = _pose(4)  # revolution 5's odometry not here yet
+    step = engine.step(5 * REV, late, [_on_arm(94, _pose(5), 3.0, OMEGA)], None,
+                       pose_stamp_ns=4 * REV)
+    assert len(engine.swing_rates_rad_s) == 1
+    assert math.isclose(engine.swing_rates_rad_s[0], OMEGA)  # kept from the last odometry
+    assert step.level == 'CLEAR'
+    # The next revolution's odometry arrives on time: still a machine part, rate unchanged.
+    step = engine.step(6 * REV, _pose(6), [_on_arm(94, _pose(6), 3.0, OMEGA)], None,
+                       pose_stamp_ns=6 * REV)
+    assert math.isclose(engine.swing_rates_rad_s[0], OMEGA)
+    assert step.level == 'CLEAR'
+
+
+def test_a_person_is_still_danger_when_the_odometry_is_late() -> None:
+    # The kept swing rate changes nothing for a person standing still on the arm line.
+    engine = GeofenceEngine(CFG, SITE)
+    for k in range(5):
+        engine.step(k * REV, _pose(k), [], None, pose_stamp_ns=k * REV)
+    levels = [engine.step(k * REV, _pose(k - 1), [Agent(31, 3.0, 0.4)], None,
+                          pose_stamp_ns=(k - 1) * REV).level for k in range(5, 8)]
+    assert levels == ['DANGER'] * 3
+
+
+def test_the_swing_rate_is_forgotten_when_the_odometry_stops() -> None:
+    engine = GeofenceEngine(CFG, SITE)
+    for k in range(3):
+        engine.step(k * REV, _pose(k), [], None, pose_stamp_ns=k * REV)
+    assert engine.swing_rates_rad_s
+    engine.step(10 * REV, _pose(2), [], None, pose_stamp_ns=2 * REV)  # 0.8 s without odometry
+    assert engine.swing_rates_rad_s == []
