@@ -53,6 +53,7 @@ from ros_cw_safety.zones.alerts import (
     Step,
     overall_level,
 )
+from ros_cw_safety.zones.cloud_folds import CloudFolds
 from ros_cw_safety.zones.config import GeofenceConfig
 from ros_cw_safety.zones.framework import (
     ACTIVITY_ENDED,
@@ -127,8 +128,8 @@ class GeofenceNode(Node):
         self._last_pub_mono = 0.0
         self._zones_dirty = True
         self._zones_pub_mono = -math.inf
-        self._labelled_mono = -math.inf
-        self._pit_fold_mono = -math.inf
+        self._folds = CloudFolds(bool(self.site.doors), self.engine.pit is not None,
+                                 self.cfg.pit.update_period_s)
         self._machine_state = 'unknown'
         self._last_activity_keys: set[str] = set()
         # Health counters.
@@ -178,20 +179,17 @@ class GeofenceNode(Node):
 
     def _on_points(self, raw: bytes) -> None:
         self.inputs.seen(INPUT_POINTS, self._mono_ns())
-        need_pit = (self.engine.pit is not None
-                    and time.monotonic() - self._labelled_mono > 2.0
-                    and time.monotonic() - self._pit_fold_mono >= self.cfg.pit.update_period_s)
-        if need_pit or self.site.doors:
-            self._fold_cloud(raw, labelled=False, pit=need_pit)
+        self._fold_cloud(raw, labelled=False)
 
     def _on_labelled(self, raw: bytes) -> None:
         self.inputs.seen(INPUT_POINTS, self._mono_ns())
-        self._labelled_mono = time.monotonic()
-        if self.engine.pit is not None and \
-                time.monotonic() - self._pit_fold_mono >= self.cfg.pit.update_period_s:
-            self._fold_cloud(raw, labelled=True, pit=True)
+        self._fold_cloud(raw, labelled=True)
 
-    def _fold_cloud(self, raw: bytes, labelled: bool, pit: bool) -> None:
+    def _fold_cloud(self, raw: bytes, labelled: bool) -> None:
+        # One of the revolution's two clouds is folded (doors, pit), never both.
+        plan = self._folds.on_cloud(labelled, time.monotonic())
+        if not plan.fold:
+            return
         try:
             cloud = from_msg(deserialize_message(raw, PointCloud2))
             xyz = np.stack([cloud['x'], cloud['y'], cloud['z']], axis=1).astype(np.float64)
@@ -207,8 +205,8 @@ class GeofenceNode(Node):
         if labels is not None:
             keep = labels != LABEL_NOISE
             xyz, labels = xyz[keep], labels[keep]
-        if pit:
-            self._pit_fold_mono = time.monotonic()
+        if plan.pit:
+            self._folds.pit_folded(time.monotonic())
             ground = (labels == LABEL_GROUND) if labels is not None else None
             if self.engine.fold_cloud(xyz, ground):
                 self._zones_dirty = True
