@@ -141,6 +141,11 @@ def zone_summary(zone: dict) -> dict:
             'rings_fully_detected_m': ok,
             'full_detection_radius_m': r.get('full_detection_radius_m'),
         }
+    # Outside the machine's own shadow (the target), and the software misses.
+    from ros_cw_safety.evaluation.detection_zone import summary
+
+    for body, extra in summary(zone, ZONE_TARGET_M).items():
+        out[body].update({k: v for k, v in extra.items() if k != 'target_radius_m'})
     return out
 
 

@@ -18,9 +18,22 @@ other are placed together (one ring at a time, grouped by their bearing and dist
 from the sensor), each group with a fresh extractor.
 Grid points inside the machine or a static object, or outside the room of an indoor scenario,
 are not testable and marked as such. Per grid point the mean number of simulated points on the
-body is kept too (``points``): a point never detected with (almost) no points on the body is
-out of the sensor's sight (the machine's or a static object's shadow, or below the lowest laser
-near a high mount), not a classification miss.
+body is kept too (``points``), and each grid point gets a ``status``:
+
+- ``detected``: found in at least ``required_rate`` of the revolutions;
+- ``blind``: fewer than ``UNSEEN_POINTS`` points on the body even with every static object
+  removed: no laser reaches it past the machine itself (cab roof, upper structure, boom) or
+  it lies below the lowest laser near a high mount. This is the machine's own shadow, which
+  the ISO 16001-style target leaves out;
+- ``occluded``: out of sight in the scene, in sight without its static objects: a truck,
+  cabin or stack hides it (the site's shadow, not the system's);
+- ``partial`` / ``missed``: in sight, found in some / none of the revolutions: a software
+  miss (the extraction did not take the body for a worker). ``found_as`` tells what the
+  extraction made of it (the most frequent non-worker candidate class within
+  ``match_radius_m``, ``none`` when no candidate was there).
+
+:func:`summary` turns that into the share detected within a target radius, outside the
+machine's own shadow, and the list of software misses.
 """
 
 from __future__ import annotations
@@ -36,6 +49,9 @@ from ros_cw_safety.errors import CwSafetyError
 
 BODIES = {'standing': ('standing', 1.75), 'crouching': ('crouching', 1.75)}
 UNSEEN_POINTS = 5  # fewer simulated points on the body than this: out of the sensor's sight
+DETECTED, PARTIAL, MISSED = 'detected', 'partial', 'missed'
+BLIND, OCCLUDED = 'blind', 'occluded'  # out of sight: the machine's own shadow / a site object's
+TARGET_M = {'standing': 15.0, 'crouching': 10.0}  # issue 8: ISO 16001-style target radii
 
 
 class DetectionZoneError(CwSafetyError):
@@ -105,6 +121,87 @@ def _groups(points: Mapping[int, tuple[float, float]], sensor_xy: tuple[float, f
     return groups
 
 
+def _body_points(rev: Any, placed: Mapping[int, Any]) -> dict[int, int]:
+    """Simulated points on each placed test body (``test_<k>``) in one revolution."""
+    ids = [o['object_id'] for o in rev.truth['objects']]
+    return {k: int(np.sum(rev.object_index == ids.index(f'test_{k}')))
+            for k in placed if f'test_{k}' in ids}
+
+
+def _points_on_bodies(sim: Any, positions: Mapping[Any, tuple[float, float]], posture: str,
+                      height: float, sensor_xy: tuple[float, float], n0: int,
+                      revolutions: int) -> dict[Any, float]:
+    """Mean simulated points per revolution on a test body at each position (no extraction)."""
+    keys = list(positions)
+    idx = {i: positions[key] for i, key in enumerate(keys)}
+    out: dict[Any, float] = {}
+    for placed in _groups(idx, sensor_xy):
+        sim.clear_test_bodies()
+        for i, (x, y) in placed.items():
+            sim.add_test_body(x, y, posture, height, object_id=f'test_{i}')
+        total = dict.fromkeys(placed, 0)
+        for n in range(n0, n0 + revolutions):
+            for i, cnt in _body_points(sim.revolution_index(n), placed).items():
+                total[i] += cnt
+        for i in placed:
+            out[keys[i]] = total[i] / revolutions
+    sim.clear_test_bodies()
+    return out
+
+
+def _full_radius(rings: np.ndarray, status: np.ndarray,
+                 leave_out: tuple[str, ...]) -> float | None:
+    """Largest ring up to which every testable grid point not in ``leave_out`` is detected."""
+    full = None
+    for ri, r in enumerate(rings):
+        row = [s for s in status[ri] if s is not None and s not in leave_out]
+        if row and all(s == DETECTED for s in row):
+            full = float(r)
+        elif row:
+            break
+    return full
+
+
+def summary(result: Mapping[str, Any], targets_m: Mapping[str, float] = TARGET_M
+            ) -> dict[str, Any]:
+    """
+    Per body, the detection-zone map within its target radius (issue 8: 15 m / 10 m).
+
+    Grid points by status; the share detected outside the machine's own shadow (``blind``
+    left out; the ISO 16001-style target is 1.0); the share detected in sight (``occluded``
+    left out too); and the software misses (ring, bearing in degrees, points on the body,
+    rate, what the extraction found there).
+    """
+    out: dict[str, Any] = {}
+    for name, body in result['bodies'].items():
+        target = targets_m.get(name, max(body['rings_m']))
+        counts = dict.fromkeys((DETECTED, PARTIAL, MISSED, BLIND, OCCLUDED), 0)
+        misses = []
+        status = body.get('status') or []  # older results: no status, nothing counted
+        for ri, r in enumerate(body['rings_m']):
+            if r > target or ri >= len(status):
+                continue
+            for k, st in enumerate(status[ri]):
+                if st is None:
+                    continue
+                counts[st] += 1
+                if st in (PARTIAL, MISSED):
+                    misses.append({'ring_m': r, 'bearing_deg': round(math.degrees(
+                        body['bearings_rad'][k]), 1), 'points': body['points'][ri][k],
+                        'rate': body['rate'][ri][k], 'found_as': body['found_as'][ri][k]})
+        outside = counts[DETECTED] + counts[PARTIAL] + counts[MISSED] + counts[OCCLUDED]
+        in_sight = outside - counts[OCCLUDED]
+        out[name] = {
+            'target_radius_m': target, 'grid_points': dict(counts),
+            'share_detected_outside_shadow': (counts[DETECTED] / outside if outside else None),
+            'share_detected_in_sight': counts[DETECTED] / in_sight if in_sight else None,
+            'full_detection_radius_outside_shadow_m':
+                body.get('full_detection_radius_outside_shadow_m'),
+            'misses': misses,
+        }
+    return out
+
+
 def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 21)),
                    step_deg: float = 15.0, revolutions: int = 10, required_rate: float = 0.9,
                    match_radius_m: float = 0.5, t_s: float = 0.0,
@@ -115,10 +212,13 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
 
     Returns ``{'scenario', 'centre', 'forward_yaw_rad', 'required_rate', 'revolutions',
     'bodies': {name: {'rings_m', 'bearings_rad', 'rate' (rings x bearings, NaN = not
-    testable), 'points' (mean simulated points on the body per revolution), 'height_m',
-    'full_detection_radius_m'}}}``; ``extraction_parameters`` (nested per section) override the
-    scenario's own; ``full_detection_radius_m`` is the
-    largest ring up to which every testable grid point is detected (None: not even the first).
+    testable), 'points' (mean simulated points on the body per revolution), 'status' and
+    'found_as' (rings x bearings, see the module docstring; None = not testable), 'height_m',
+    'full_detection_radius_m', 'full_detection_radius_outside_shadow_m',
+    'full_detection_radius_in_sight_m'}}}``; ``extraction_parameters`` (nested per section)
+    override the scenario's own. ``full_detection_radius_m`` is the largest ring up to which
+    every testable grid point is detected (None: not even the first); the ``outside_shadow``
+    one leaves ``blind`` points out, the ``in_sight`` one ``occluded`` points too.
     """
     try:
         from ros_cw_safety.extraction.pipeline import Extractor
@@ -156,9 +256,13 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     out: dict[str, Any] = {'scenario': scenario, 'centre': list(centre),
                            'forward_yaw_rad': forward, 'required_rate': required_rate,
                            'revolutions': revolutions, 'bodies': {}}
+    bare = None  # the scene without its static objects: tells blind from occluded
     for name, (posture, height) in bodies.items():
-        rate = np.full((len(rings), len(bearings)), np.nan)
-        seen = np.full((len(rings), len(bearings)), np.nan)
+        shape = (len(rings), len(bearings))
+        rate = np.full(shape, np.nan)
+        seen = np.full(shape, np.nan)
+        found_as = np.full(shape, None, dtype=object)
+        positions: dict[tuple[int, int], tuple[float, float]] = {}
         for ri, r in enumerate(rings):
             free = {}
             for k in range(len(bearings)):
@@ -167,32 +271,58 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                 inside = hall is None or bool(hall.contains_xy(np.array(x), np.array(y)))
                 if inside and not _blocked(probe['objects'], x, y):
                     free[k] = (x, y)
+                    positions[ri, k] = (x, y)
             for placed in _groups(free, sensor_xy):
                 sim.clear_test_bodies()
                 for k, (x, y) in placed.items():
                     sim.add_test_body(x, y, posture, height, object_id=f'test_{k}')
                 hits = dict.fromkeys(placed, 0)
                 npts = dict.fromkeys(placed, 0)
+                other: dict[int, list[str]] = {k: [] for k in placed}
                 ext = copy.deepcopy(warm)
                 for n in range(n0, n0 + revolutions):
                     rev = sim.revolution_index(n)
-                    ids = [o['object_id'] for o in rev.truth['objects']]
-                    for k in placed:
-                        if f'test_{k}' in ids:
-                            npts[k] += int(np.sum(rev.object_index == ids.index(f'test_{k}')))
+                    for k, cnt in _body_points(rev, placed).items():
+                        npts[k] += cnt
                     res = ext.process(rev.points, rev.stamp_ns)
-                    cand = res.candidates[res.candidates['object_class'] == c.CLASS_WORKER]
+                    cand = res.candidates
                     if len(cand) == 0:
+                        for k in placed:
+                            other[k].append('none')
                         continue
                     xyz = np.stack([cand['x'], cand['y'], cand['z']], axis=1).astype(float)
                     site = sensor_to_site(xyz, rev.truth['sensor_pose'])[:, :2]
+                    worker = cand['object_class'] == c.CLASS_WORKER
                     for k, (x, y) in placed.items():
-                        if np.min(np.hypot(site[:, 0] - x, site[:, 1] - y)) <= match_radius_m:
+                        near = np.hypot(site[:, 0] - x, site[:, 1] - y) <= match_radius_m
+                        if np.any(near & worker):
                             hits[k] += 1
+                        else:
+                            cls = [c.CLASS_NAMES.get(int(v), str(v))
+                               for v in cand['object_class'][near]]
+                            other[k].append(max(set(cls), key=cls.count) if cls else 'none')
                 for k in placed:
                     rate[ri, k] = hits[k] / revolutions
                     seen[ri, k] = npts[k] / revolutions
+                    if other[k]:
+                        found_as[ri, k] = max(set(other[k]), key=other[k].count)
         sim.clear_test_bodies()
+        status = np.full(shape, None, dtype=object)
+        unseen: dict[tuple[int, int], tuple[float, float]] = {}
+        for (ri, k), xy in positions.items():
+            if rate[ri, k] >= required_rate:
+                status[ri, k] = DETECTED
+            elif seen[ri, k] < UNSEEN_POINTS:
+                unseen[ri, k] = xy
+            else:
+                status[ri, k] = PARTIAL if rate[ri, k] > 0 else MISSED
+        if unseen:
+            if bare is None:
+                bare = Simulator(dataclasses.replace(scn, statics=(), ropes=()))
+            bare_pts = _points_on_bodies(bare, unseen, posture, height, sensor_xy, n0,
+                                         min(revolutions, 3))
+            for key, pts in bare_pts.items():
+                status[key] = OCCLUDED if pts >= UNSEEN_POINTS else BLIND
         full = None
         for ri, r in enumerate(rings):
             row = rate[ri][np.isfinite(rate[ri])]
@@ -205,7 +335,13 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
             'rate': [[None if not math.isfinite(v) else float(v) for v in row] for row in rate],
             'points': [[None if not math.isfinite(v) else round(float(v), 1) for v in row]
                        for row in seen],
+            'status': status.tolist(),
+            'found_as': [[f if s not in (None, DETECTED) else None
+                          for f, s in zip(frow, srow, strict=True)]
+                         for frow, srow in zip(found_as.tolist(), status.tolist(), strict=True)],
             'height_m': 1.0 if posture == 'crouching' else float(height),
             'full_detection_radius_m': full,
+            'full_detection_radius_outside_shadow_m': _full_radius(rings, status, (BLIND,)),
+            'full_detection_radius_in_sight_m': _full_radius(rings, status, (BLIND, OCCLUDED)),
         }
     return out

@@ -58,3 +58,38 @@ def test_backhoe_map_tells_a_detected_body_in_the_open_from_one_out_of_sight() -
     pts = dict(zip(bearings, body['points'][0], strict=True))
     assert rate[300] == 1.0 and pts[300] >= 20
     assert rate[225] == 0.0 and pts[225] < dz.UNSEEN_POINTS
+    assert body['status'][0][bearings.index(300)] == dz.DETECTED
+    # Nothing but the machine hides it: the machine's own shadow, left out of the target.
+    assert body['status'][0][bearings.index(225)] == dz.BLIND
+
+
+def test_a_body_behind_the_truck_is_occluded_not_blind_and_not_a_miss() -> None:
+    # 9 m to the machine's left (bearing 90°) lies behind the parked truck (y 4.45-6.75 m): no
+    # points in the scene, in plain sight once the site's static objects are taken away.
+    result = dz.detection_zone('backhoe_swing', rings_m=(9.0,), step_deg=90.0, revolutions=3,
+                               warmup=1, bodies={'standing': ('standing', 1.75)})
+    body = result['bodies']['standing']
+    assert body['points'][0][1] < dz.UNSEEN_POINTS
+    assert body['status'][0][1] == dz.OCCLUDED
+    assert body['status'][0][0] == dz.DETECTED  # straight ahead, open ground
+
+
+def test_summary_leaves_the_machine_shadow_out_and_lists_the_software_misses() -> None:
+    D, B, OC, M, P = dz.DETECTED, dz.BLIND, dz.OCCLUDED, dz.MISSED, dz.PARTIAL
+    body = {
+        'rings_m': [5.0, 14.0, 16.0],
+        'bearings_rad': [0.0, math.pi / 2, math.pi, 3 * math.pi / 2],
+        'status': [[D, B, B, D], [D, OC, M, P], [M, M, M, M]],
+        'rate': [[1.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 0.5], [0.0] * 4],
+        'points': [[30.0, 0.0, 1.0, 30.0], [12.0, 0.0, 9.5, 11.0], [6.0] * 4],
+        'found_as': [[None, 'none', 'none', None], [None, 'none', 'other', 'other'],
+                     ['none'] * 4],
+        'full_detection_radius_outside_shadow_m': 5.0,
+    }
+    s = dz.summary({'bodies': {'standing': body}})['standing']
+    assert s['target_radius_m'] == 15.0  # the 16 m ring is outside the target
+    assert s['grid_points'] == {D: 3, P: 1, M: 1, B: 2, OC: 1}
+    assert s['share_detected_outside_shadow'] == 3 / 6  # blind left out, occluded counted
+    assert s['share_detected_in_sight'] == 3 / 5
+    assert [(m['ring_m'], m['bearing_deg'], m['found_as']) for m in s['misses']] == [
+        (14.0, 180.0, 'other'), (14.0, 270.0, 'other')]
