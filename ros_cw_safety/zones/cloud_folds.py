@@ -5,8 +5,9 @@ The geofence hears every revolution twice: the driver's ``velodyne_points`` and 
 labelled copy of the same points. The door modifiers and the pit map need one of them, not
 both: the labelled cloud while it arrives (noise removed, ground labelled for the pit), the raw
 one only while the labelled stream is silent (extraction down or not run). Deserialising and
-moving a full cloud into odom is the geofence's largest per-revolution cost, so folding both
-(as the node did when doors were configured) doubled it for nothing.
+moving a full cloud into odom is the geofence's largest per-revolution cost; with doors and a
+derived pit the node used to fold the raw cloud every revolution for the doors and, once per
+pit period, the labelled copy of the same revolution again (doors included).
 """
 
 from __future__ import annotations
