@@ -135,9 +135,8 @@ class TrackerNode(Node):
         self.cfg: TrackerNodeConfig = declare_config(self, TrackerNodeConfig)
         log_effective_config(self, self.cfg)
         self._tracker = Tracker(self.cfg.tracker)
+        # Poses and sensor-frame twists (the scan-time compensation of candidates) by stamp.
         self._poses = PoseBuffer(capacity=200, tolerance_ns=round(self.cfg.odom_tolerance_s * 1e9))
-        # Sensor-frame twist by odometry stamp, for the scan-time compensation of candidates.
-        self._twists: deque = deque(maxlen=200)
         self._pending: deque = deque(maxlen=50)
         self._pub = self.create_publisher(DiagnosticArray, TOPIC_TRACKS, RELIABLE_QOS)
         self._markers = self.create_publisher(MarkerArray, TOPIC_TRACK_MARKERS, RELIABLE_QOS)
@@ -159,12 +158,11 @@ class TrackerNode(Node):
             self._counts['malformed'] += 1
             return
         stamp_ns = stamp_to_ns(msg.header.stamp)
-        if not self._poses.add(stamp_ns, pose):
-            self._counts['odom_restarts'] += 1
-            self._twists.clear()
         tw = msg.twist.twist
-        self._twists.append((stamp_ns, np.array([tw.linear.x, tw.linear.y, tw.linear.z,
-                                                 tw.angular.x, tw.angular.y, tw.angular.z])))
+        twist = np.array([tw.linear.x, tw.linear.y, tw.linear.z,
+                          tw.angular.x, tw.angular.y, tw.angular.z])
+        if not self._poses.add(stamp_ns, pose, twist):
+            self._counts['odom_restarts'] += 1
         self._last_odom = time.monotonic()
         self._drain()
 
@@ -205,21 +203,10 @@ class TrackerNode(Node):
                 continue
             self._track(table, stamp_ns, pose)
 
-    def _twist_at(self, stamp_ns: int) -> np.ndarray | None:
-        # The twist of the newest odometry at or before the revolution (constant velocity).
-        best = None
-        for stamp, twist in reversed(self._twists):
-            if stamp <= stamp_ns + round(self.cfg.odom_tolerance_s * 1e9):
-                best = twist
-                break
-        if best is None and self._twists:
-            best = self._twists[0][1]
-        return best if best is not None and np.isfinite(best).all() else None
-
     def _track(self, table: np.ndarray, stamp_ns: int, pose: np.ndarray,
                with_twist: bool = True) -> None:
         t0 = time.perf_counter()
-        twist = self._twist_at(stamp_ns) if with_twist else None
+        twist = self._poses.twist_at(stamp_ns) if with_twist else None
         try:
             tracks = self._tracker.update(table, stamp_ns, pose, twist)
         except LateCandidatesError as err:

@@ -4,6 +4,7 @@ Odometry poses buffered by stamp, so candidates are matched to the pose of their
 Candidates and odometry travel on separate topics and arrive in either order; the tracker looks
 the pose up by the candidates' stamp: an exact match (within a tolerance), else an
 interpolation between the two bracketing poses (a dropped odometry message), else nothing yet.
+The odometry's twist is buffered with its pose (one stamp lookup for both).
 """
 
 from __future__ import annotations
@@ -30,12 +31,13 @@ def interpolate_pose(a: np.ndarray, b: np.ndarray, w: float) -> np.ndarray:
 
 
 class PoseBuffer:
-    """The last ``capacity`` odometry poses (odom <- sensor), sorted by stamp."""
+    """The last ``capacity`` odometry poses (odom <- sensor) and twists, sorted by stamp."""
 
     def __init__(self, capacity: int = 100, tolerance_ns: int = 2_000_000,
                  max_interpolation_s: float = 0.5) -> None:
         self._stamps: deque[int] = deque(maxlen=capacity)
         self._poses: deque[np.ndarray] = deque(maxlen=capacity)
+        self._twists: deque[np.ndarray | None] = deque(maxlen=capacity)
         self.tolerance_ns = int(tolerance_ns)
         self.max_interpolation_ns = int(max_interpolation_s * 1e9)
 
@@ -55,20 +57,34 @@ class PoseBuffer:
         """Forget every pose (odometry restarted)."""
         self._stamps.clear()
         self._poses.clear()
+        self._twists.clear()
 
-    def add(self, stamp_ns: int, pose: np.ndarray) -> bool:
+    def add(self, stamp_ns: int, pose: np.ndarray, twist: np.ndarray | None = None) -> bool:
         """
-        Buffer one pose; returns False (and clears the buffer first) when time went backwards.
+        Buffer one pose (and its (6,) sensor-frame twist [v, w]); False when time went back.
 
-        A pose at or before the newest stamp means the odometry or a replay restarted: the old
-        poses belong to another run.
+        The buffer is cleared first then: a pose at or before the newest stamp means the
+        odometry or a replay restarted, the old poses belong to another run.
         """
         restarted = bool(self._stamps) and stamp_ns <= self._stamps[-1]
         if restarted:
             self.clear()
         self._stamps.append(int(stamp_ns))
         self._poses.append(np.asarray(pose, dtype=float).copy())
+        tw = None if twist is None else np.asarray(twist, dtype=float).reshape(6).copy()
+        self._twists.append(tw if tw is not None and np.isfinite(tw).all() else None)
         return not restarted
+
+    def twist_at(self, stamp_ns: int) -> np.ndarray | None:
+        """
+        The twist of the newest pose at (within the tolerance) or before ``stamp_ns``.
+
+        Older than every pose: the oldest one's (constant velocity); None when it has none.
+        """
+        if not self._stamps:
+            return None
+        k = bisect.bisect_right(self._stamps, stamp_ns + self.tolerance_ns)
+        return self._twists[max(k - 1, 0)]
 
     def lookup(self, stamp_ns: int) -> tuple[str, np.ndarray | None]:
         """The pose at ``stamp_ns`` and how it was found (a LOOKUP_* constant)."""

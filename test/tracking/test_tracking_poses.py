@@ -56,3 +56,15 @@ def test_interpolate_pose_ends_are_the_inputs() -> None:
     a, b = yaw_pose(0.2, 1.0, 2.0), yaw_pose(0.6, 3.0, -2.0)
     assert interpolate_pose(a, b, 0.0) == pytest.approx(a)
     assert interpolate_pose(a, b, 1.0) == pytest.approx(b)
+
+
+def test_the_twist_comes_from_the_newest_pose_at_or_before_the_stamp() -> None:
+    buf = PoseBuffer(capacity=50, tolerance_ns=2_000_000)
+    for k in range(5):
+        buf.add(stamp(k), yaw_pose(0.0), np.r_[float(k), np.zeros(5)])
+    assert buf.twist_at(stamp(2) + 50_000_000)[0] == 2.0  # between revolutions 2 and 3
+    assert buf.twist_at(stamp(3) - 1_000_000)[0] == 3.0  # within the tolerance of 3
+    assert buf.twist_at(stamp(0) - 50_000_000)[0] == 0.0  # older than all: the oldest
+    buf.add(stamp(5), yaw_pose(0.0), np.full(6, np.nan))  # a NaN twist is none
+    assert buf.twist_at(stamp(5)) is None
+    assert PoseBuffer().twist_at(stamp(0)) is None
