@@ -42,18 +42,19 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     """
     k = cl.n_clusters
     lab = cl.label
-    pts = xyz[cl.point_index].astype(np.float64)
+    pts = np.take(xyz, cl.point_index, axis=0).astype(np.float64)
     cnt = np.bincount(lab, minlength=k)
     safe = np.maximum(cnt, 1)
     rings_of = ring[cl.point_index].astype(np.int64) if ring is not None else \
         np.zeros(lab.shape[0], np.int64)
     # One sort by (cluster, ring) groups both the clusters and their rings.
     key = lab.astype(np.int64) * 16 + rings_of
-    order = np.argsort(key, kind='stable')
+    # Within a group the order does not matter; keys that fit 16 bits sort by radix (O(n)).
+    order = np.argsort(key.astype(np.uint16) if k * 16 <= 1 << 16 else key, kind='stable')
     starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
     nonempty = cnt > 0
     st = starts[nonempty]
-    ps = pts[order]
+    ps = np.take(pts, order, axis=0)
     mins = np.zeros((k, 3))
     maxs = np.zeros((k, 3))
     mins[nonempty] = np.minimum.reduceat(ps, st, axis=0)
@@ -68,7 +69,10 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     # Width across the line of sight: azimuth span (relative to the centroid) times range.
     az = np.arctan2(ps[:, 1], ps[:, 0])
     cen_az = np.arctan2(cen[:, 1], cen[:, 0])
-    rel = (az - cen_az[lab[order]] + np.pi) % (2 * np.pi) - np.pi
+    # Wrapped to [-pi, pi] by one correction either way (both angles lie in [-pi, pi]).
+    rel = az - cen_az[lab[order]]
+    rel -= (rel > np.pi) * (2 * np.pi)
+    rel += (rel < -np.pi) * (2 * np.pi)
     span = np.zeros(k)
     span[nonempty] = np.maximum.reduceat(rel, st) - np.minimum.reduceat(rel, st)
     cen_r = np.hypot(cen[:, 0], cen[:, 1])

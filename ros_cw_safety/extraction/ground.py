@@ -116,6 +116,13 @@ class PolarGrid:
         self.neighbours = (np.minimum(ring + 1, self.rings - 1) * s + sec,
                            np.maximum(ring - 1, 0) * s + sec,
                            ring * s + (sec + 1) % s, ring * s + (sec - 1) % s)
+        # _fill's neighbours: same ring either side, one ring in/out, two sectors either side.
+        nbs = []
+        for dr, ds in ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2)):
+            r2 = ring - dr
+            nbs.append(np.where((r2 >= 0) & (r2 < self.rings), r2 * s + (sec - ds) % s,
+                                self.n_cells))
+        self.fill_neighbours = np.stack(nbs)
         # Ring look-up table (searchsorted over the edges is 20x slower per point): bins of
         # half the narrowest ring hold at most one edge, so the bin's ring, corrected by one
         # comparison either way, is the exact ring.
@@ -219,11 +226,13 @@ class GroundEstimator:
             return prior, False, 0
         # A strided subset (the range image order spreads it over the whole revolution).
         stride = max(1, vi.size // (4 * cfg.ransac_sample_points))
-        pts = xyz[vi[::stride]].astype(np.float64)
-        band = pts[np.abs(prior.height(pts)) < cfg.prior_band_m]
+        # np.take and index arrays: fancy/boolean row selection of (n, 3) is several x slower.
+        pts = np.take(xyz, vi[::stride], axis=0).astype(np.float64)
+        band = np.take(pts, np.flatnonzero(np.abs(prior.height(pts)) < cfg.prior_band_m), axis=0)
         if band.shape[0] < 20 and prior is not self._prior:
             prior = self._prior
-            band = pts[np.abs(prior.height(pts)) < cfg.prior_band_m]
+            band = np.take(pts, np.flatnonzero(np.abs(prior.height(pts)) < cfg.prior_band_m),
+                           axis=0)
         if band.shape[0] < 20:
             return prior, False, 0
         step = max(1, band.shape[0] // cfg.ransac_sample_points)
@@ -269,7 +278,7 @@ class GroundEstimator:
         inliers = 0
         for _ in range(2):
             r = sample[:, 0] * normal[0] + sample[:, 1] * normal[1] + sample[:, 2] * normal[2] + dd
-            sel = sample[np.abs(r) < cfg.plane_inlier_m]
+            sel = np.take(sample, np.flatnonzero(np.abs(r) < cfg.plane_inlier_m), axis=0)
             inliers = sel.shape[0]
             if inliers < 10:
                 break
@@ -385,7 +394,10 @@ class GroundEstimator:
                 dn = hr - _eval(nb, xr, yr, mx, my, mz, a, b)
                 near |= ground_cell[nb] & (np.abs(dn) <= cfg.ground_threshold_m)
             is_g[rest] |= near
-        cell_ground = self._fill(np.where(ground_cell, mz, np.nan))
+        # float32 throughout: a float64 table would turn every per-point array below into
+        # float64 (twice the memory traffic).
+        cell_ground = self._fill(np.where(ground_cell, mz, np.float32(np.nan))).astype(
+            np.float32)
         g_local = np.where(ground_cell[c], g_own, cell_ground[c])
         above = hv - g_local
         is_ground = np.zeros(n_pts, dtype=bool)
@@ -400,7 +412,7 @@ class GroundEstimator:
         return GroundResult(plane=plane, plane_fitted=fitted, plane_inliers=n_in,
                             is_ground=is_ground, noise=noise, vertical=vertical, height_m=h,
                             above_ground_m=above_all, cell=cell,
-                            cell_ground_m=cell_ground.astype(np.float32),
+                            cell_ground_m=cell_ground,
                             n_ground_cells=int(ground_cell.sum()))
 
     def _fill(self, cell_h: np.ndarray) -> np.ndarray:
@@ -411,21 +423,15 @@ class GroundEstimator:
         in/out), else the nearest along the sector, else 0.
         """
         grid = self.grid
-        img = cell_h.reshape(grid.rings, grid.sectors)
-        have = ~np.isnan(img)
-        z = np.where(have, img, 0.0)
-        acc = np.zeros_like(z)
-        num = np.zeros_like(z)
-        for dr, ds in ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2)):
-            zz = np.roll(z, ds, axis=1)
-            hh = np.roll(have, ds, axis=1)
-            if dr:
-                zz = np.roll(zz, dr, axis=0)
-                hh = np.roll(hh, dr, axis=0)
-                hh[0 if dr > 0 else -1] = False
-            acc += np.where(hh, zz, 0.0)
-            num += hh
-        img = np.where(have, img, np.where(num > 0, acc / np.maximum(num, 1), np.nan))
+        have = ~np.isnan(cell_h)
+        # The six neighbours at once: a gather by a precomputed table (beyond the first and
+        # last ring: a sentinel cell without ground) instead of rolled images.
+        z = np.append(np.where(have, cell_h, 0.0), 0.0)
+        hh = np.append(have, False)[grid.fill_neighbours]
+        num = hh.sum(axis=0)
+        acc = z[grid.fill_neighbours].sum(axis=0)
+        img = np.where(have, cell_h, np.where(num > 0, acc / np.maximum(num, 1), np.nan))
+        img = img.reshape(grid.rings, grid.sectors)
         have = ~np.isnan(img)
         rows = np.arange(grid.rings)[:, None]
         idx_in = np.maximum.accumulate(np.where(have, rows, -1), axis=0)

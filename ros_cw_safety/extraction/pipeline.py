@@ -178,27 +178,36 @@ class Extractor:
         if sensor_pose is None:
             if self.cfg.background.mode != 'fixed':
                 return False
-            pts = xyz[cl.point_index]
+            pts = np.take(xyz, cl.point_index, axis=0)
         else:
-            pts = transform(xyz[cl.point_index], np.asarray(sensor_pose, dtype=np.float64))
+            pts = transform(np.take(xyz, cl.point_index, axis=0),
+                            np.asarray(sensor_pose, dtype=np.float64))
+        # Index arrays and np.take throughout: boolean row selection is several times slower.
         cid = cand_of[cl.label]
-        has = cid >= 0
+        hi = np.flatnonzero(cid >= 0)  # the clustered points in a candidate
+        ci = cid[hi].astype(np.int64)
+        ph = np.take(pts, hi, axis=0)
+        k = cands.size
+        n_of = np.bincount(ci, minlength=k)
         cls = cands['object_class']
         worker = cls == contract.CLASS_WORKER
         # Weak workers: low (a cone's height) or one ring (a rope); see background.py.
         weak = worker & ((cands['height_m'] < self.cfg.classify.confident_height_m)
                          | (self._rings < 2))
         confident = (worker & ~weak) | (cls == contract.CLASS_BUCKET)
+
+        def of(flags: np.ndarray) -> np.ndarray:
+            """Rows of ``ph`` whose candidate is flagged."""
+            return np.flatnonzero(flags[ci])
+
         # The map is asked only where the answer matters: confident agents are never static,
         # and only weak workers are protected by the agent memory.
-        ask = has.copy()
-        ask[has] = ~confident[cid[has]]
-        static_pt = smap.static_mask(pts[ask], stamp_ns)
-        frac = np.bincount(cid[ask], static_pt, cands.size) / np.maximum(
-            np.bincount(cid[has], minlength=cands.size), 1)
-        ask[has] = weak[cid[has]]
-        recent = np.bincount(cid[ask], smap.agent_recent(pts[ask], stamp_ns),
-                             cands.size) > 0
+        ask = of(~confident)
+        static_pt = smap.static_mask(np.take(ph, ask, axis=0), stamp_ns)
+        frac = np.bincount(ci[ask], static_pt, k) / np.maximum(n_of, 1)
+        ask = of(weak)
+        recent = np.bincount(ci[ask], smap.agent_recent(np.take(ph, ask, axis=0), stamp_ns),
+                             k) > 0
         static = (frac >= self.cfg.background.static_fraction) & ~confident \
             & ~(weak & recent)
         # One-ring weak workers continuing a line of remembered thin hits: a rope. They are
@@ -206,8 +215,6 @@ class Extractor:
         # rope marked the columns over it; one who crouched has his centroid where he stood).
         one_ring = self._rings < 2
         thin = one_ring & ~confident
-        ci = cid[has]
-        ph = pts[has]
         for i in np.flatnonzero(weak & one_ring & ~static):
             c = ph[ci == i].mean(axis=0)
             if not smap.agent_near(c[:2], stamp_ns, _CROUCH_SHIFT_M) \
@@ -219,32 +226,28 @@ class Extractor:
         cls[lift] = contract.CLASS_STATIC
         # Learn from everything but confident agents (they never enter the map).
         learn = np.ones(pts.shape[0], dtype=bool)
-        learn[has] = ~confident[cid[has]]
-        smap.update(pts[learn], stamp_ns)
+        learn[hi[of(confident)]] = False
+        smap.update(np.take(pts, np.flatnonzero(learn), axis=0), stamp_ns)
         # Small learned objects (cones, posts) keep their memory while a worker hides them.
         foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
         small = (foot <= self.cfg.classify.worker_max_footprint_m) & ~confident
         if np.any(small):
-            sp = np.zeros(pts.shape[0], dtype=bool)
-            sp[has] = small[cid[has]]
-            smap.track_small(pts[sp])
+            smap.track_small(np.take(ph, of(small), axis=0))
         if smap.tracks_small:
             have = ri.index >= 0
-            j = np.where(have, ri.index, 0)
-            rimg = np.where(have, np.sqrt(ri.range_xy_m[j] ** 2 + xyz[j, 2] ** 2), np.inf)
+            j = np.maximum(ri.index, 0)
+            r, z = ri.range_xy_m[j], xyz[:, 2][j]
+            rimg = np.sqrt(r * r + z * z)
+            rimg[~have] = np.inf
             smap.hold_occluded(rimg, None if sensor_pose is None
                                else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
-        agent_pts = np.zeros(pts.shape[0], dtype=bool)
-        agent_pts[has] = (worker & ~weak)[cid[has]]
-        smap.mark_agents(pts[agent_pts], stamp_ns)
+        smap.mark_agents(np.take(ph, of(worker & ~weak), axis=0), stamp_ns)
         agents = np.flatnonzero(worker & ~weak)
         if agents.size:
-            sums = np.stack([np.bincount(ci, ph[:, j], cands.size) for j in (0, 1)], axis=1)
-            nn = np.maximum(np.bincount(ci, minlength=cands.size), 1)[:, None]
+            sums = np.stack([np.bincount(ci, ph[:, j], k) for j in (0, 1)], axis=1)
+            nn = np.maximum(n_of, 1)[:, None]
             smap.mark_agent_centres((sums / nn)[agents], stamp_ns)
-        thin_pts = np.zeros(pts.shape[0], dtype=bool)
-        thin_pts[has] = thin[cid[has]]
-        smap.mark_thin(pts[thin_pts], stamp_ns)
+        smap.mark_thin(np.take(ph, of(thin), axis=0), stamp_ns)
         return True
 
     def _labels(self, n: int, ri: RangeImage, gr: GroundResult, select: np.ndarray, cl,
