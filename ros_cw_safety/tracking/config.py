@@ -28,8 +28,10 @@ class TrackerConfig:
         'Gate of the nearest-cluster baseline, m.', min=0.1))
     measurement_std_m: float = field(default=0.2, metadata=meta(
         'Standard deviation of a cluster centroid, m (occlusion shifts centroids).', min=0.001))
-    process_accel_std_mps2: float = field(default=1.0, metadata=meta(
-        'White-noise acceleration of the constant-velocity model, m/s^2.', min=0.001))
+    process_accel_std_mps2: float = field(default=2.0, metadata=meta(
+        'White-noise acceleration of the constant-velocity model, m/s^2 (a worker starts or '
+        'stops walking within about a second; 1.0 made the status lag: bench_tracker_sim.py).',
+        min=0.001))
     initial_velocity_std_mps: float = field(default=1.5, metadata=meta(
         'Velocity standard deviation of a new track, m/s.', min=0.01))
     confirm_hits: int = field(default=3, metadata=meta(
@@ -71,7 +73,7 @@ class TrackerConfig:
         'Speed limit of a static object (its detections still jitter), m/s.', min=0.1))
     max_speed_other_mps: float = field(default=8.0, metadata=meta(
         'Speed limit of unknown and other objects, m/s.', min=0.1))
-    moving_speed_mps: float = field(default=0.45, metadata=meta(
+    moving_speed_mps: float = field(default=0.35, metadata=meta(
         'Speed above which a track becomes moving, m/s.', min=0.0))
     stopping_speed_mps: float = field(default=0.25, metadata=meta(
         'Speed below which a moving track becomes stopping (hysteresis), m/s.', min=0.0))
