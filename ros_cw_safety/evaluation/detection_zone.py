@@ -16,9 +16,10 @@ body in at least ``required_rate`` of the revolutions (ISO 16001: 9 of 10).
 To keep this affordable on a shared CPU, bodies that can neither shadow nor merge with each
 other are placed together (one ring at a time, grouped by their bearing and distance as seen
 from the sensor), each group with a fresh extractor.
-Grid points inside the machine or a static object, or outside the room of an indoor scenario,
-are not testable and marked as such. Per grid point the mean number of simulated points on the
-body is kept too (``points``), and each grid point gets a ``status``:
+Grid points inside the machine (upper structure, boom/arm line, bucket) or a static object, or
+outside the room of an indoor scenario, are not testable and marked as such. Per grid point
+the mean number of simulated points on the body is kept too (``points``), and each grid point
+gets a ``status``:
 
 - ``detected``: found in at least ``required_rate`` of the revolutions;
 - ``blind``: fewer than ``UNSEEN_POINTS`` points on the body even with every static object
@@ -72,16 +73,33 @@ def _extraction_config(parameters: Mapping[str, Any] | None) -> Any:
     return X.ExtractionConfig(**kwargs)
 
 
-def _blocked(truth_objects: Sequence[dict], x: float, y: float, margin: float = 0.4) -> bool:
-    """True when (x, y) lies inside the machine or a static object (with a margin)."""
+BOOM_HALF_WIDTH_M = 0.2  # the simulator's boom capsule radius (the arm's is 0.13 m)
+
+
+def _blocked(truth_objects: Sequence[dict], x: float, y: float, margin: float = 0.4,
+             machine: Mapping[str, Any] | None = None) -> bool:
+    """
+    True when a body at (x, y) would stand in the machine, its bucket or a static object.
+
+    ``margin`` around each box; with the revolution's ``machine`` truth also within
+    ``BOOM_HALF_WIDTH_M`` + ``margin`` of the boom/arm line from the swing centre to the bucket
+    (in plan: in the dig pose the boom is below head height along most of its length).
+    """
     for o in truth_objects:
-        if o.get('class') not in ('machine', 'truck', 'cone', 'post', 'chair', 'box'):
+        if o.get('class') not in ('machine', 'bucket', 'truck', 'cone', 'post', 'chair', 'box'):
             continue
         dx, dy = x - o['x_m'], y - o['y_m']
         cy, sy = math.cos(o.get('yaw_rad', 0.0)), math.sin(o.get('yaw_rad', 0.0))
         lx, ly = cy * dx + sy * dy, -sy * dx + cy * dy
         if (abs(lx) <= o.get('size_x_m', 0.0) / 2 + margin
                 and abs(ly) <= o.get('size_y_m', 0.0) / 2 + margin):
+            return True
+    if machine and machine.get('bucket'):
+        cx, cy = machine['x'], machine['y']
+        bx, by = machine['bucket']['x'] - cx, machine['bucket']['y'] - cy
+        px, py = x - cx, y - cy
+        t = min(max((px * bx + py * by) / max(bx * bx + by * by, 1e-9), 0.0), 1.0)
+        if math.hypot(px - t * bx, py - t * by) <= BOOM_HALF_WIDTH_M + margin:
             return True
     return False
 
@@ -269,7 +287,7 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                 a = forward + bearings[k]
                 x, y = centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)
                 inside = hall is None or bool(hall.contains_xy(np.array(x), np.array(y)))
-                if inside and not _blocked(probe['objects'], x, y):
+                if inside and not _blocked(probe['objects'], x, y, machine=mach):
                     free[k] = (x, y)
                     positions[ri, k] = (x, y)
             for placed in _groups(free, sensor_xy):

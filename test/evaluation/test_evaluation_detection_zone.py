@@ -43,6 +43,14 @@ def test_grid_points_inside_the_machine_are_not_testable() -> None:
              'size_y_m': 2.6}]
     assert dz._blocked(objs, 1.0, 0.5)
     assert not dz._blocked(objs, 4.0, 0.0)
+    # Nor those on the boom/arm line out to the bucket, or in the bucket (dig pose).
+    machine = {'x': 0.0, 'y': 0.0, 'bucket': {'x': 4.7, 'y': -0.25}}
+    objs.append({'class': 'bucket', 'x_m': 4.7, 'y_m': -0.25, 'size_x_m': 0.8,
+                 'size_y_m': 0.8})
+    assert dz._blocked(objs, 3.0, -0.1, machine=machine)
+    assert dz._blocked(objs, 5.3, -0.25)
+    assert not dz._blocked(objs, 3.0, 1.1, machine=machine)  # beside the arm: testable
+    assert not dz._blocked(objs, 6.0, -0.3, machine=machine)  # beyond the bucket
 
 
 def test_backhoe_map_tells_a_detected_body_in_the_open_from_one_out_of_sight() -> None:
