@@ -39,7 +39,7 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
     """
     Connected components of the undirected graph of ``n`` nodes and edges (a, b).
 
-    Returns (K, label (n,) int32 in 0..K-1, numbered by each component's lowest node, as
+    Returns (K, label (n,) int64 in 0..K-1, numbered by each component's lowest node, as
     scipy.sparse.csgraph.connected_components does). Vectorised union-find: every round
     hooks each root onto the smallest root it shares an edge with, then compresses the
     paths fully, so the number of components joined by edges at least halves per round
@@ -64,7 +64,7 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
             lab = nxt[nxt]  # two jumps per test: chains along a wall run hundreds deep
     root = lab == np.arange(n)
     ids = np.cumsum(root) - 1
-    return int(root.sum()), ids[lab].astype(np.int32)
+    return int(root.sum()), ids[lab]
 
 
 @dataclass
@@ -73,8 +73,8 @@ class Clusters:
     Connected components of the selected points.
 
     ``point_index`` (M,) int64 indices of the clustered points in the revolution, ``label``
-    (M,) int32 component of each (0..K-1), ``voxel_label`` (V,) int32 and ``point_voxel``
-    (M,) int32 (each point's voxel), ``n_clusters`` K.
+    (M,) int64 component of each (0..K-1), ``voxel_label`` (V,) int64 and ``point_voxel``
+    (M,) int64 (each point's voxel), ``n_clusters`` K.
     """
 
     point_index: np.ndarray
@@ -107,11 +107,12 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     """Region-grow the points ``select`` (N,) bool of a revolution (xyz (N, 3), sensor frame)."""
     idx = np.flatnonzero(select)
     if idx.size == 0:
-        z = np.zeros(0, dtype=np.int32)
+        z = np.zeros(0, dtype=np.int64)
         return Clusters(idx, z, z, z, np.zeros(0, np.int64), 0)
-    keys = voxel_keys(xyz[idx].astype(np.float64), cfg.voxel_size_m)
+    pts = np.take(xyz, idx, axis=0)
+    keys = voxel_keys(pts.astype(np.float64), cfg.voxel_size_m)
     ukeys, inverse = np.unique(keys, return_inverse=True)
-    inverse = inverse.astype(np.int32).reshape(-1)
+    inverse = inverse.reshape(-1)
     nv = ukeys.shape[0]
     rows, cols = [], []
     # The 13 half-neighbourhood offsets: (0, 0, +1) is the next key when present; the other
@@ -147,7 +148,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
         a = np.flatnonzero(up_local >= 0)
         if a.size:
             b = up_local[a]
-            pa, pb = np.take(xyz, idx[a], axis=0), np.take(xyz, idx[b], axis=0)
+            pa, pb = np.take(pts, a, axis=0), np.take(pts, b, axis=0)
             # Squared norms by columns (row-wise reductions of (n, 3) are slow).
             d = pa - pb
             gap2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
@@ -162,9 +163,9 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     else:
         r = c = np.zeros(0, dtype=np.int64)
     n, vlabel = components(nv, r, c)
-    vlabel = vlabel.astype(np.int32)
+    vlabel = vlabel.astype(np.int64, copy=False)
     if cfg.merge_gap_m >= 0.0 and n > 1:
-        n, vlabel = _merge_columns(xyz[idx], vlabel[inverse], vlabel, n, cfg)
+        n, vlabel = _merge_columns(pts, vlabel[inverse], vlabel, n, cfg)
     return Clusters(point_index=idx, label=vlabel[inverse], point_voxel=inverse,
                     voxel_label=vlabel, voxel_keys=ukeys, n_clusters=int(n))
 
@@ -177,10 +178,11 @@ def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: in
     Two clusters merge when their horizontal boxes overlap within ``merge_gap_m`` and the
     vertical gap between them is at most ``merge_vertical_gap_m``.
     """
-    order = np.argsort(label, kind='stable')
+    # Any order within a cluster will do; labels that fit 16 bits sort by radix (O(n)).
+    order = np.argsort(label.astype(np.uint16) if n <= 1 << 16 else label, kind='stable')
     cnt = np.bincount(label, minlength=n)
     starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
-    ps = pts[order]
+    ps = np.take(pts, order, axis=0)
     lo = np.minimum.reduceat(ps, starts, axis=0)
     hi = np.maximum.reduceat(ps, starts, axis=0)
     g = cfg.merge_gap_m
@@ -198,7 +200,7 @@ def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: in
     if not np.any(join):
         return n, vlabel
     n2, comp = components(n, ia[join], ib[join])
-    return int(n2), comp.astype(np.int32)[vlabel]
+    return int(n2), comp[vlabel]
 
 
 def front_split(xyz: np.ndarray, select: np.ndarray, ri: RangeImage, cfg: ClusteringConfig,
@@ -268,11 +270,11 @@ def append_front(cl: Clusters, xyz: np.ndarray, front: np.ndarray, bucket: np.nd
     ukeys, inverse = np.unique(keys, return_inverse=True)
     k0, v0 = cl.n_clusters, cl.voxel_label.shape[0]
     out = Clusters(point_index=np.concatenate([cl.point_index, idx]),
-                   label=np.concatenate([cl.label, (lab + k0).astype(np.int32)]),
+                   label=np.concatenate([cl.label, (lab + k0).astype(np.int64)]),
                    point_voxel=np.concatenate([cl.point_voxel,
-                                               inverse.reshape(-1).astype(np.int32) + v0]),
+                                               inverse.reshape(-1).astype(np.int64) + v0]),
                    voxel_label=np.concatenate([cl.voxel_label,
-                                               (ukeys % 2 + k0).astype(np.int32)]),
+                                               (ukeys % 2 + k0).astype(np.int64)]),
                    voxel_keys=np.concatenate([cl.voxel_keys, ukeys // 2]),
                    n_clusters=k0 + 2)
     return out, k0

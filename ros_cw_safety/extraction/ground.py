@@ -163,7 +163,9 @@ class PolarGrid:
 def _cell_planes(cell: np.ndarray, x: np.ndarray, y: np.ndarray, h: np.ndarray, n_cells: int,
                  reg: float) -> tuple[np.ndarray, ...]:
     """Per-cell ridge least-squares plane h = mz + a (x - mx) + b (y - my) and its rms."""
-    # Raw sums in float64 (bincount's accumulator): one pass per moment, no gathers.
+    # Raw sums in float64 (bincount's accumulator): one pass per moment, no gathers; the
+    # inputs cast once (bincount would cast float32 weights on every call).
+    x, y, h = (v.astype(np.float64) for v in (x, y, h))
     cnt = np.bincount(cell, minlength=n_cells).astype(np.float64)
     safe = np.maximum(cnt, 1.0)
     sx = np.bincount(cell, x, n_cells)
@@ -186,9 +188,10 @@ def _cell_planes(cell: np.ndarray, x: np.ndarray, y: np.ndarray, h: np.ndarray, 
     return cnt, mx, my, mz, a, b, rms
 
 
-def _eval(cell: np.ndarray, x: np.ndarray, y: np.ndarray, mx: np.ndarray, my: np.ndarray,
-          mz: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return mz[cell] + a[cell] * (x - mx[cell]) + b[cell] * (y - my[cell])
+def _eval(cell: np.ndarray, x: np.ndarray, y: np.ndarray, c0: np.ndarray, a: np.ndarray,
+          b: np.ndarray) -> np.ndarray:
+    """Cell planes h = c0 + a x + b y at points (three gathers)."""
+    return c0[cell] + a[cell] * x + b[cell] * y
 
 
 class GroundEstimator:
@@ -353,11 +356,12 @@ class GroundEstimator:
         cnt, mx, my, mz, a, b, rms = _cell_planes(c[seed], xv[seed], yv[seed], hv[seed], nc,
                                                   cfg.slope_regularisation)
         mx, my, mz, a, b = (v.astype(np.float32) for v in (mx, my, mz, a, b))
-        flat = (cnt >= 3) & (np.hypot(a, b) <= self._tan_slope) & (rms <= cfg.max_cell_rms_m)
+        flat = (cnt >= 3) & (a * a + b * b <= np.float32(self._tan_slope ** 2)) \
+            & (rms <= cfg.max_cell_rms_m)
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
         n_vert = np.bincount(cell[np.flatnonzero(vertical)], minlength=nc)
-        n_all = np.bincount(c, minlength=nc) + n_vert
+        n_all = np.bincount(cell[np.flatnonzero(valid)], minlength=nc)
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
         seed_cell = flat & (mz <= cfg.seed_height_m)
         # Join flat neighbours whose heights differ by a walkable slope or step.
@@ -366,22 +370,26 @@ class GroundEstimator:
         # gradient) on a person's or a truck's side, level with nothing, is not joined to the
         # ground half a metre below it just because their centroids are a metre apart.
         pa, pb = grid.pairs
+        # Only pairs of flat cells can join.
+        both = np.flatnonzero(flat[pa] & flat[pb])
+        pa, pb = pa[both], pb[both]
         ddx, ddy = mx[pb] - mx[pa], my[pb] - my[pa]
-        dist = np.hypot(ddx, ddy)
+        dist = np.sqrt(ddx * ddx + ddy * ddy)
         # Both cells must measure a slope for it to be followed (the smaller of the two
         # predictions, nothing when they disagree): a crouching person's back is a tilted,
         # smooth patch, but the ground beside it is level.
         pa_, pb_ = a[pa] * ddx + b[pa] * ddy, a[pb] * ddx + b[pb] * ddy
         pred = np.where(pa_ * pb_ > 0, np.sign(pa_) * np.minimum(np.abs(pa_), np.abs(pb_)), 0.0)
-        join = flat[pa] & flat[pb] & (np.abs(mz[pb] - mz[pa] - pred)
-                                       <= cfg.step_m + self._tan_join * dist)
+        join = np.abs(mz[pb] - mz[pa] - pred) <= cfg.step_m + self._tan_join * dist
         _, comp = components(nc, pa[join], pb[join])
         comp_seeded = np.bincount(comp, seed_cell, comp.max() + 1) > 0
         ground_cell = flat & comp_seeded[comp]
         # Points: own cell plane, then the adjacent ground cells' planes (edge cells).
-        g_own = _eval(c, xv, yv, mx, my, mz, a, b)
+        c0 = mz - a * mx - b * my
+        g_own = _eval(c, xv, yv, c0, a, b)
         dh = hv - g_own
-        is_g = ground_cell[c] & (dh <= cfg.ground_threshold_m) & (dh >= -cfg.below_ground_m)
+        gc = ground_cell[c]
+        is_g = gc & (dh <= cfg.ground_threshold_m) & (dh >= -cfg.below_ground_m)
         # Only points near their own cell's plane can lie on a neighbour's (a wall a metre up
         # cannot): the neighbour planes are evaluated for those.
         rest = np.flatnonzero(~is_g & (dh <= _NEIGHBOUR_BAND_M))
@@ -391,14 +399,14 @@ class GroundEstimator:
             near = np.zeros(rest.size, dtype=bool)
             for nbt in grid.neighbours:
                 nb = nbt[cr]
-                dn = hr - _eval(nb, xr, yr, mx, my, mz, a, b)
+                dn = hr - _eval(nb, xr, yr, c0, a, b)
                 near |= ground_cell[nb] & (np.abs(dn) <= cfg.ground_threshold_m)
             is_g[rest] |= near
         # float32 throughout: a float64 table would turn every per-point array below into
         # float64 (twice the memory traffic).
         cell_ground = self._fill(np.where(ground_cell, mz, np.float32(np.nan))).astype(
             np.float32)
-        g_local = np.where(ground_cell[c], g_own, cell_ground[c])
+        g_local = np.where(gc, g_own, cell_ground[c])
         above = hv - g_local
         is_ground = np.zeros(n_pts, dtype=bool)
         is_ground[vi] = is_g
