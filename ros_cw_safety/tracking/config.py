@@ -39,9 +39,11 @@ class TrackerConfig:
     confirm_window: int = field(default=5, metadata=meta(
         'N of the M-of-N confirmation: revolutions in which M detections must fall.',
         min=1, max=100))
-    occlusion_hold_s: float = field(default=4.0, metadata=meta(
+    occlusion_hold_s: float = field(default=3.0, metadata=meta(
         'How long a confirmed track coasts (predicted, flagged occluded) without a detection '
-        'before it is deleted, s (a worker behind a truck; Autoware\'s 1 s is too short).',
+        'before it is deleted, s (a worker behind a truck; Autoware\'s 1 s is too short; a '
+        'longer occlusion is bridged by the re-identification, and 4 s coasted further off '
+        'the hidden worker: bench_tracker_sim.py).',
         min=0.0, max=60.0))
     reid_window_s: float = field(default=30.0, metadata=meta(
         'A confirmed track deleted after its occlusion hold keeps its id this long: a track '

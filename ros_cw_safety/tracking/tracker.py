@@ -6,11 +6,12 @@ sensor pose in ``odom``; the tracker works in ``odom`` so that a swinging backho
 the workers (the papers' Figure 4 problem). Per revolution::
 
     predict every track (constant velocity, white-noise acceleration)
-    delete confirmed tracks occluded longer than the hold, tentative ones that cannot confirm
     gate: squared Mahalanobis distance, a hard distance limit, the class speed limit (spikes)
     associate: Hungarian on d^2 + ln|S| (or the papers' nearest cluster, greedy)
     update matched tracks (Kalman), vote the class, low-pass height and size
-    coast unmatched confirmed tracks (flagged occluded), birth tentative tracks
+    coast unmatched confirmed tracks (flagged occluded), drop tentative ones that cannot
+    confirm, birth tentative tracks
+    delete confirmed tracks unseen longer than the hold (kept for re-identification)
     status: moving / stopping from the smoothed speed with hysteresis, sitting from height
 
 State is batched: ``x`` (N, 4) = [px, py, vx, vy] in odom (m, m/s), ``P`` (N, 4, 4).
@@ -314,7 +315,6 @@ class Tracker:
         dt = 0.0 if self._last_ns is None else (stamp_ns - self._last_ns) * 1e-9
         self._last_ns = stamp_ns
         self._predict(dt)
-        self._expire(stamp_ns)
 
         z = xyz[:, :2]
         det_class = dets['object_class'].astype(np.int64).clip(0, _N_CLASSES - 1)
@@ -339,6 +339,9 @@ class Tracker:
         if unmatched.any():
             self._birth(xyz[unmatched, 2], size[unmatched], height[unmatched], z[unmatched],
                         det_class[unmatched], stamp_ns)
+        # After the association: a track at the end of its hold still takes this revolution's
+        # detection (a worker hidden for exactly the hold keeps its track).
+        self._expire(stamp_ns)
         self._status(dt)
         return self.tracks()
 
