@@ -18,14 +18,24 @@ class OdometryConfig:
         'Points nearer than this (the machine itself) are not registered, m.', min=0.0))
     deskew: bool = field(default=True, metadata=meta(
         'Motion-compensate each revolution with the per-point time field.'))
+    deskew_iterations: int = field(default=1, metadata=meta(
+        'Deskew-and-register passes per revolution: a pass after the first deskews again with '
+        'the motion ICP found, where it differs from the previous revolution\'s by more than '
+        'redeskew_min_m / redeskew_min_deg (a swing or travel starting or stopping).',
+        min=1, max=5))
+    redeskew_min_m: float = field(default=0.02, metadata=meta(
+        'Motion change over one revolution that triggers another deskew pass, m.', min=0.0))
+    redeskew_min_deg: float = field(default=0.2, metadata=meta(
+        'Rotation change over one revolution that triggers another deskew pass, deg.',
+        min=0.0))
     voxel_size_m: float = field(default=0.75, metadata=meta(
         'Local map voxel size (KISS-ICP mapping.voxel_size), m. 0.75 measured best on the '
         'simulated sites (bench/bench_odometry_sim.py: 1.0 lags a 360 deg swing by 1.5 deg, '
         '0.5 costs ~4x the time and drifts more in travel).', min=0.05))
-    max_points_per_voxel: int = field(default=2, metadata=meta(
-        'Points kept per map voxel (KISS-ICP: 20). Few points per voxel keep long walls and '
-        'hoarding from pinning the travel direction (travel drift 11 % with 20, 2 % with 2).',
-        min=1, max=1000))
+    max_points_per_voxel: int = field(default=20, metadata=meta(
+        'Points kept per map voxel (KISS-ICP: 20). With the ground constraint, 20 follows '
+        'swings best (bench_odometry_sim.py backhoe_swing: p95 yaw error 0.60 deg, 1.6 deg '
+        'with 2); without it, 2 (20: travel drift 11 %).', min=1, max=1000))
     initial_threshold_m: float = field(default=2.0, metadata=meta(
         'Initial correspondence threshold of the adaptive threshold, m.', min=0.01))
     min_motion_m: float = field(default=0.1, metadata=meta(
@@ -57,16 +67,27 @@ class OdometryConfig:
         'Covariance std multiplier of a degenerate or reset revolution.', min=1.0))
     ground_thinning: bool = field(default=True, metadata=meta(
         'Register only every ground_keep_every-th ground point: KISS-ICP is point-to-point, and '
-        'the dense ground rings of a level scanner pin the yaw at the predicted value (they '
-        'match at any yaw), so a swing is under-corrected and a still scanner drifts.'))
-    ground_keep_every: int = field(default=20, metadata=meta(
-        'One of this many ground-like source points is kept (z, roll and pitch stay '
-        'constrained).', min=1, max=1000))
+        'the dense ground rings of a level scanner move with it, so they pin the registration '
+        'at the prediction (a 24 m drive followed by 0 m, a swing under-corrected).'))
+    ground_keep_every: int = field(default=0, metadata=meta(
+        'One of this many ground-like source points is kept; 0: none, the ground constraint '
+        'gives z, roll and pitch (bench_odometry_sim.py odometry_travel_site: with 20 kept the '
+        'travel lags ~0.12 m).', min=0, max=1000))
     ground_cell_m: float = field(default=1.0, metadata=meta(
         'Horizontal cell of the ground-like test: a cell whose points span less than '
         'ground_band_m in height is bare ground, m.', min=0.1))
     ground_band_m: float = field(default=0.25, metadata=meta(
         'Height span of a bare-ground cell, m.', min=0.01))
+    ground_constraint: bool = field(default=True, metadata=meta(
+        'Correct z, roll and pitch of each registration against a height map of the ground '
+        '(LeGO-LOAM-style two-step; KISS-ICP keeps x, y, yaw): with the ground thinned, '
+        'point-to-point ICP lets pitch drift on travel (bench_odometry_sim.py '
+        'odometry_travel_site).'))
+    ground_max_residual_m: float = field(default=0.3, metadata=meta(
+        'Ground points farther than this from the height map are not used in the '
+        'correction (dug or filled ground, a mislabelled point), m.', min=0.01))
+    ground_min_points: int = field(default=30, metadata=meta(
+        'Fewest ground points matched to the height map for a correction.', min=3))
     exclude_movers: bool = field(default=False, metadata=meta(
         'Remove tracked movers (workers, bucket, vehicles) from the registration input; off: '
         'KISS-ICP\'s adaptive threshold and robust kernel alone reject them (compare with '

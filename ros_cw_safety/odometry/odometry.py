@@ -9,7 +9,9 @@ components, but checks the result before committing it::
     optionally drop points on tracked movers (predicted into this revolution)
     too few points left            -> hold the pose, flag, do not touch the map
     ICP from the constant-velocity prediction
+    (optionally deskew again with the motion ICP found, and register again)
     non-finite or implausible jump -> failed: reset the map at the prediction (odom continues)
+    z, roll, pitch from the ground height map (ground.py); x, y, yaw stay ICP's
     point-to-plane observability   -> degenerate flag (inflated covariance)
     commit: threshold, map, velocity
 
@@ -34,6 +36,12 @@ from kiss_icp.registration import Registration
 from kiss_icp.threshold import AdaptiveThreshold
 from kiss_icp.voxelization import voxel_down_sample
 from ros_cw_safety.odometry.config import OdometryConfig
+from ros_cw_safety.odometry.ground import (
+    GroundHeightMap,
+    correction_matrix,
+    ground_correction,
+    ground_masks,
+)
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
@@ -86,6 +94,8 @@ class _Counters:
     insufficient: int = 0
     degenerate: int = 0
     invalid_points: int = 0
+    redeskewed: int = 0  # deskew-and-register passes after the first
+    ground_unobserved: int = 0  # registrations the ground could not correct
     extra: dict[str, int] = field(default_factory=dict)
 
 
@@ -134,28 +144,11 @@ def constraint_eigenvalues(points: np.ndarray) -> tuple[float, float]:
     return float(np.linalg.eigvalsh(ht)[0]), float(np.linalg.eigvalsh(hr)[0])
 
 
-def thin_ground(frame: np.ndarray, source: np.ndarray, cell_m: float, band_m: float,
-                keep_every: int) -> np.ndarray:
-    """
-    ``source`` without all but every ``keep_every``-th ground-like point.
-
-    Ground-like: in a ``cell_m`` column of ``frame`` whose points span less than ``band_m`` in
-    height (bare ground: a wall, a person or a truck side spans more), and within ``band_m`` of
-    the column's lowest point.
-    """
-    key = np.floor(frame[:, :2] / cell_m).astype(np.int64)
-    key = key[:, 0] * 2_000_003 + key[:, 1]
-    cells, inv = np.unique(key, return_inverse=True)
-    lo = np.full(len(cells), np.inf)
-    hi = np.full(len(cells), -np.inf)
-    np.minimum.at(lo, inv, frame[:, 2])
-    np.maximum.at(hi, inv, frame[:, 2])
-    sk = np.floor(source[:, :2] / cell_m).astype(np.int64)
-    sk = sk[:, 0] * 2_000_003 + sk[:, 1]
-    j = np.clip(np.searchsorted(cells, sk), 0, len(cells) - 1)
-    ground = (cells[j] == sk) & (hi[j] - lo[j] < band_m) & (source[:, 2] - lo[j] < band_m)
+def thin_ground(source: np.ndarray, ground: np.ndarray, keep_every: int) -> np.ndarray:
+    """``source`` with only every ``keep_every``-th of its ``ground`` points (0: none)."""
     keep = ~ground
-    keep[np.flatnonzero(ground)[::keep_every]] = True
+    if keep_every > 0:
+        keep[np.flatnonzero(ground)[::keep_every]] = True
     return source[keep]
 
 
@@ -188,6 +181,7 @@ class LidarOdometry:
     def _restart(self) -> None:
         c = self.config
         self._map = VoxelHashMap(c.voxel_size_m, c.max_range_m, c.max_points_per_voxel)
+        self._ground = GroundHeightMap(c.ground_cell_m)
         self._threshold = self._new_threshold()
         self._last_pose = np.eye(4)
         self._last_delta = np.eye(4)
@@ -242,22 +236,35 @@ class LidarOdometry:
             xyz, times = xyz[valid], times[valid]
         span = float(times.max() - times.min()) if len(times) else 0.0
         stamps = times if c.deskew and span > _MIN_DESKEW_SPAN_S else np.zeros(0)
-        frame = self._preprocessor.preprocess(xyz, stamps, self._last_delta)
         initial_guess = self._last_pose @ self._last_delta  # map frame
 
-        n_excluded = 0
-        if c.exclude_movers and movers_odom is not None and len(movers_odom) and len(frame):
-            keep = self._outside_movers(frame, np.asarray(movers_odom, float),
-                                        self._odom_from_map @ initial_guess)
-            n_excluded = int((~keep).sum())
-            frame = frame[keep]
+        def prepare(delta: np.ndarray):
+            # Deskew with ``delta`` (the motion over one revolution), drop tracked movers,
+            # downsample: map points, ICP source (ground thinned), ground points.
+            frame = self._preprocessor.preprocess(xyz, stamps, delta)
+            n_excluded = 0
+            if c.exclude_movers and movers_odom is not None and len(movers_odom) \
+                    and len(frame):
+                keep = self._outside_movers(frame, np.asarray(movers_odom, float),
+                                            self._odom_from_map @ initial_guess)
+                n_excluded = int((~keep).sum())
+                frame = frame[keep]
+            frame_down = voxel_down_sample(frame, c.voxel_size_m * 0.5) if len(frame) else frame
+            source = voxel_down_sample(frame_down, c.voxel_size_m * 1.5) if len(frame) \
+                else frame
+            scene_points = source  # observability and the blind test: the whole revolution
+            thin = c.ground_thinning and c.ground_keep_every != 1
+            ground_pts = np.zeros((0, 3))
+            if (thin or c.ground_constraint) and len(frame):
+                g_source, g_down = ground_masks(frame, [source, frame_down], c.ground_cell_m,
+                                                c.ground_band_m)
+                if thin:
+                    source = thin_ground(source, g_source, c.ground_keep_every)
+                if c.ground_constraint:
+                    ground_pts = frame_down[g_down]
+            return frame_down, source, scene_points, ground_pts, n_excluded
 
-        frame_down = voxel_down_sample(frame, c.voxel_size_m * 0.5) if len(frame) else frame
-        source = voxel_down_sample(frame_down, c.voxel_size_m * 1.5) if len(frame) else frame
-        scene_points = source  # observability and the blind test see the whole revolution
-        if c.ground_thinning and c.ground_keep_every > 1 and len(source):
-            source = thin_ground(frame, source, c.ground_cell_m, c.ground_band_m,
-                                 c.ground_keep_every)
+        frame_down, source, scene_points, ground_pts, n_excluded = prepare(self._last_delta)
         sigma = float(self._threshold.get_threshold())
 
         def result(status: str, pose_end: np.ndarray, degenerate: bool, weakest: float,
@@ -303,6 +310,24 @@ class LidarOdometry:
             max_correspondance_distance=3.0 * sigma, kernel=sigma,
         )
         new_pose = np.asarray(new_pose, dtype=float)
+        if c.deskew_iterations > 1 and len(stamps) and np.isfinite(new_pose).all():
+            # The scan was deskewed with the previous revolution's motion; where ICP found a
+            # different motion (a swing or travel starting or stopping), deskew again with it.
+            for _ in range(c.deskew_iterations - 1):
+                delta = np.linalg.inv(self._last_pose) @ _orthonormal(new_pose)
+                change = np.linalg.inv(self._last_delta) @ delta
+                if np.linalg.norm(change[:3, 3]) < c.redeskew_min_m and \
+                        _rotation_angle_deg(change[:3, :3]) < c.redeskew_min_deg:
+                    break
+                self.counters.redeskewed += 1
+                frame_down, source, scene_points, ground_pts, n_excluded = prepare(delta)
+                if len(scene_points) < c.min_points_used:
+                    break
+                new_pose = np.asarray(self._registration.align_points_to_map(
+                    points=source, voxel_map=self._map, initial_guess=_orthonormal(new_pose),
+                    max_correspondance_distance=3.0 * sigma, kernel=sigma), dtype=float)
+                if not np.isfinite(new_pose).all():
+                    break
         deviation = np.linalg.inv(initial_guess) @ new_pose if np.isfinite(new_pose).all() \
             else np.full((4, 4), np.nan)
         corr_m = float(np.linalg.norm(deviation[:3, 3]))
@@ -314,14 +339,21 @@ class LidarOdometry:
             # instead of drifting on a wrong match; the velocity estimate is kept.
             self.counters.resets += 1
             self._map.clear()
+            self._ground.clear()
             self._threshold = self._new_threshold()
             self._map.update(frame_down, _orthonormal(initial_guess))
+            self._update_ground(ground_pts, _orthonormal(initial_guess))
             self._last_delta = np.linalg.inv(self._last_pose) @ _orthonormal(initial_guess)
             self._last_pose = _orthonormal(initial_guess)
             return result(STATUS_RESET, self._last_pose, True, 0.0,
                           corr_m if np.isfinite(corr_m) else -1.0,
                           corr_deg if np.isfinite(corr_deg) else -1.0)
 
+        if c.ground_constraint and len(ground_pts):
+            new_pose = self._ground_corrected(ground_pts, new_pose)
+            deviation = np.linalg.inv(initial_guess) @ new_pose
+            corr_m = float(np.linalg.norm(deviation[:3, 3]))
+            corr_deg = _rotation_angle_deg(deviation[:3, :3])
         weakest = 1.0 / 3.0
         if c.degeneracy_check:
             et, er = constraint_eigenvalues(scene_points)
@@ -331,6 +363,7 @@ class LidarOdometry:
             self.counters.degenerate += 1
         self._threshold.update_model_deviation(deviation)
         self._map.update(frame_down, new_pose)
+        self._update_ground(ground_pts, new_pose)
         self._last_delta = np.linalg.inv(self._last_pose) @ new_pose
         self._last_pose = new_pose
         if restarted:
@@ -338,6 +371,25 @@ class LidarOdometry:
         else:
             status = STATUS_DEGENERATE if degenerate else STATUS_OK
         return result(status, new_pose, degenerate, weakest, corr_m, corr_deg)
+
+    def _ground_corrected(self, ground_pts: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        # z, roll, pitch from the ground height map (ground.py); x, y, yaw stay KISS-ICP's.
+        c = self.config
+        if not len(self._ground):
+            return pose
+        pts = ground_pts @ pose[:3, :3].T + pose[:3, 3]
+        heights, found = self._ground.lookup(pts, min_count=2)
+        x = ground_correction(pts[found], pose[:3, 3], heights[found],
+                              c.ground_max_residual_m, c.ground_min_points)
+        if x is None:
+            self.counters.ground_unobserved += 1
+            return pose
+        return _orthonormal(correction_matrix(x, pose[:3, 3]) @ pose)
+
+    def _update_ground(self, ground_pts: np.ndarray, pose: np.ndarray) -> None:
+        if self.config.ground_constraint and len(ground_pts):
+            self._ground.update(ground_pts @ pose[:3, :3].T + pose[:3, 3], pose[:3, 3],
+                                self.config.max_range_m)
 
     @staticmethod
     def _outside_movers(frame: np.ndarray, movers: np.ndarray, pose: np.ndarray) -> np.ndarray:

@@ -84,3 +84,28 @@ def test_odometry_follows_a_90_degree_swing_on_the_simulated_site() -> None:
         i = k - 36
         assert _yaw_deg(results[i].pose_end) - _yaw_deg(results[i].pose) == pytest.approx(
             _yaw_deg(truth[i + 1]) - _yaw_deg(truth[i]), abs=0.5)
+
+
+def test_odometry_keeps_height_and_tilt_while_the_machine_travels() -> None:
+    # The same site, the backhoe idle for 1 s and then travelling 6 m along +x at 1 m/s.
+    travel = SITE.replace('name: odometry_test_swing', 'name: odometry_test_travel').replace(
+        'machine: {x: 0.0, y: 0.0, cycle: {dig_yaw_deg: -45.0, dump_yaw_deg: 45.0, '
+        'period_s: 16.0}}',
+        'machine: {x: 0.0, y: 0.0, schedule: [{until_s: 1.0, mode: idle}, '
+        '{until_s: 7.0, mode: travel, to: [6.0, 0.0]}]}')
+    assert 'odometry_test_travel' in travel and 'schedule' in travel
+    sim = Simulator(parse_scenario(travel, 'odometry_test_travel.yaml'), seed=0)
+    revs = [sim.revolution_index(k) for k in range(0, 72)]
+    odo = LidarOdometry(OdometryConfig(max_num_threads=1))
+    results = [odo.register(r.points, r.stamp_ns) for r in revs]
+    ref = np.linalg.inv(_pose(revs[0]))
+    truth = [ref @ _pose(r) for r in revs]
+    assert np.linalg.norm(truth[-1][:3, 3]) == pytest.approx(6.0, abs=0.1)
+    err = np.linalg.inv(truth[-1]) @ results[-1].pose
+    # Point-to-point ICP on thinned ground let the pitch run away on travel (2 deg and 0.5 m
+    # of height after 24 m); the ground constraint holds z, roll and pitch.
+    assert abs(err[2, 3]) < 0.05
+    assert math.degrees(math.acos(min(1.0, err[2, 2]))) < 0.3  # tilt of the z axis
+    # Loose bound on the travelled distance (the simulator's travel starts at full speed);
+    # bench/bench_odometry_sim.py measures the drift against the 1 % target.
+    assert np.linalg.norm(err[:2, 3]) < 0.35
