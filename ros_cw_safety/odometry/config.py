@@ -90,8 +90,10 @@ class OdometryConfig:
         'Fewest ground points matched to the height map for a correction.', min=3))
     exclude_movers: bool = field(default=False, metadata=meta(
         'Remove tracked movers (workers, bucket, vehicles) from the registration input; off: '
-        'KISS-ICP\'s adaptive threshold and robust kernel alone reject them (compare with '
-        'bench/bench_odometry.py --scene truck).'))
+        'KISS-ICP\'s adaptive threshold and robust kernel alone reject them. Measured with '
+        'the simulator\'s labels (the best exclusion can do; bench_odometry_sim.py '
+        'exclude-labels): backhoe_swing drift 0.14 % alone, 0.34 % excluded, worst yaw 1.07 / '
+        '1.05 deg; odometry_travel_site 0.85 % / 0.66 %: no consistent gain.'))
     mover_margin_m: float = field(default=0.3, metadata=meta(
         'Radius added around a tracked mover\'s footprint when excluding it, m.', min=0.0))
 
