@@ -15,8 +15,13 @@ Ground: the papers' major horizontal plane (robust fit) and local ground that fo
    step or a gentle change of slope; a joined group is ground
    when it contains a cell at or below the major plane (pits are ground; object tops are
    not, because nothing links them to the ground but a steep side).
+   Wall feet (the lowest return of a hoarding or a cabin seen across the ground before it,
+   anywhere up to a ring spacing above that ground: the foot of a rising steep segment
+   supported by a flat one) are not ground patches: a cell made mostly of them is ground only
+   when level (within 5 cm) with the plane of the nearest ground cell inward along its sector
+   (the ground running up to a wall is a foot too).
 4. A point is ground when it lies within ``ground_threshold_m`` of its cell's plane (or of an
-   adjacent ground cell's plane, for cells that straddle an edge).
+   adjacent ground cell's plane, for cells that straddle an edge); a wall foot within 5 cm.
 
 Heights are along the major-plane normal; horizontal positions are the sensor's x, y (the
 scanner's tilt on a machine is a few degrees, so cos(tilt) ~ 1 in the cell geometry).
@@ -33,6 +38,9 @@ from ros_cw_safety.extraction.range_image import RangeImage
 
 _MAX_VERTICAL_FRACTION = 0.7
 _NEIGHBOUR_BAND_M = 1.0
+# Cells mostly of wall feet are not ground patches; a foot is ground within this of a plane.
+_FOOT_FRACTION = 0.5
+_FOOT_LEVEL_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -298,6 +306,16 @@ class GroundEstimator:
     def vertical_points(self, ri: RangeImage, x: np.ndarray, y: np.ndarray,
                         h: np.ndarray) -> np.ndarray:
         """Points on steep segments to their ring neighbours (object surfaces)."""
+        return self._steep(ri, h)[0]
+
+    def _steep(self, ri: RangeImage, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Per point: on an object surface (see vertical_points), and the foot of a wall.
+
+        A foot is the lower end of a rising steep segment that a flat segment below supports:
+        the ground where a person stands, but also the lowest return of a wall or hoarding
+        seen across the ground in front of it (up to a ring spacing above the ground).
+        """
         # On the dense 16 x W image (one point per pixel; dual pairs share their pixel's flag).
         idx = ri.index
         have = idx >= 0
@@ -313,16 +331,20 @@ class GroundEstimator:
         rows, w = idx.shape
         pix = np.zeros((rows, w), dtype=bool)
         # Upper end of a steep segment, or a lower end that nothing flat supports.
-        pix[1:] = steep & (dz > 0)
+        rising = steep & (dz > 0)
+        pix[1:] = rising
         pix[1:-1] |= steep[1:] & ~flat[:-1]
         pix[0] |= steep[0]
+        foot = np.zeros((rows, w), dtype=bool)
+        foot[1:-1] = rising[1:] & flat[:-1]
         # A point standing over a lower one two or three rings down in its column is on an
         # object too, even when the segment to the ring just below is flat (a crouching
         # person's back, the top of a box): a vertical extent in one column is not ground.
         for g in (2, 3):
             dz = hi[g:] - hi[:-g]
             pix[g:] |= have[g:] & have[:-g] & (dz > np.abs(ri_[g:] - ri_[:-g])) & (dz > 0.15)
-        return pix.reshape(-1)[ri.pixel]
+        foot &= ~pix
+        return pix.reshape(-1)[ri.pixel], foot.reshape(-1)[ri.pixel]
 
     # --- 3./4. local ground ----------------------------------------------------------------------
     def estimate(self, xyz: np.ndarray, ri: RangeImage) -> GroundResult:
@@ -343,7 +365,8 @@ class GroundEstimator:
         cell = grid.cells(ri.range_xy_m, ri.azimuth_rad)
         if not np.any(valid):
             return self._empty(plane, fitted, n_in, valid, np.zeros(n_pts, dtype=bool), h, cell)
-        vertical = self.vertical_points(ri, x, y, h) & valid
+        vertical, foot = self._steep(ri, h)
+        vertical &= valid
         cand = valid & ~vertical
         vi = np.flatnonzero(cand)
         if vi.size == 0:
@@ -363,6 +386,13 @@ class GroundEstimator:
         n_vert = np.bincount(cell[np.flatnonzero(vertical)], minlength=nc)
         n_all = np.bincount(cell[np.flatnonzero(valid)], minlength=nc)
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
+        # A cell whose points are mostly wall feet (the lowest return of a hoarding or a cabin
+        # seen across the ground before it, up to a ring spacing above that ground) is a line
+        # on a wall, not a patch of ground: its points are ground only on the plane of an
+        # adjacent ground cell.
+        n_foot = np.bincount(cell[np.flatnonzero(foot & cand)], minlength=nc)
+        foot_cell = flat & (n_foot > _FOOT_FRACTION * (n_all - n_vert))
+        flat &= ~foot_cell
         seed_cell = flat & (mz <= cfg.seed_height_m)
         # Join flat neighbours whose heights differ by a walkable slope or step.
         # The height change is judged against the cells' own planes (mean gradient times the
@@ -384,12 +414,17 @@ class GroundEstimator:
         _, comp = components(nc, pa[join], pb[join])
         comp_seeded = np.bincount(comp, seed_cell, comp.max() + 1) > 0
         ground_cell = flat & comp_seeded[comp]
-        # Points: own cell plane, then the adjacent ground cells' planes (edge cells).
         c0 = mz - a * mx - b * my
+        if np.any(foot_cell):
+            self._level_feet(ground_cell, foot_cell, mx, my, mz, c0, a, b)
+        # Points: own cell plane, then the adjacent ground cells' planes (edge cells).
         g_own = _eval(c, xv, yv, c0, a, b)
         dh = hv - g_own
         gc = ground_cell[c]
-        is_g = gc & (dh <= cfg.ground_threshold_m) & (dh >= -cfg.below_ground_m)
+        # A wall's foot is up to a ring spacing above the ground before it; a foot is ground
+        # only close to a ground plane.
+        thr = np.where(foot[vi], np.float32(_FOOT_LEVEL_M), np.float32(cfg.ground_threshold_m))
+        is_g = gc & (dh <= thr) & (dh >= -cfg.below_ground_m)
         # Only points near their own cell's plane can lie on a neighbour's (a wall a metre up
         # cannot): the neighbour planes are evaluated for those.
         rest = np.flatnonzero(~is_g & (dh <= _NEIGHBOUR_BAND_M))
@@ -397,10 +432,11 @@ class GroundEstimator:
             cr = c[rest]
             xr, yr, hr = xv[rest], yv[rest], hv[rest]
             near = np.zeros(rest.size, dtype=bool)
+            thr_r = thr[rest]
             for nbt in grid.neighbours:
                 nb = nbt[cr]
                 dn = hr - _eval(nb, xr, yr, c0, a, b)
-                near |= ground_cell[nb] & (np.abs(dn) <= cfg.ground_threshold_m)
+                near |= ground_cell[nb] & (np.abs(dn) <= thr_r)
             is_g[rest] |= near
         # float32 throughout: a float64 table would turn every per-point array below into
         # float64 (twice the memory traffic).
@@ -422,6 +458,27 @@ class GroundEstimator:
                             above_ground_m=above_all, cell=cell,
                             cell_ground_m=cell_ground,
                             n_ground_cells=int(ground_cell.sum()))
+
+    def _level_feet(self, ground_cell: np.ndarray, foot_cell: np.ndarray, mx: np.ndarray,
+                    my: np.ndarray, mz: np.ndarray, c0: np.ndarray, a: np.ndarray,
+                    b: np.ndarray) -> None:
+        """
+        Wall-foot cells that lie on the ground before them are ground after all (in place).
+
+        The ground running up to a wall is a foot too (the ring above it hits the wall); it is
+        level with the plane of the nearest ground cell inward along its sector, extended to
+        it, where a wall's lowest return is up to a ring spacing above that plane.
+        """
+        grid = self.grid
+        fc = np.flatnonzero(foot_cell)
+        rows = np.arange(grid.rings)[:, None]
+        inward = np.maximum.accumulate(
+            np.where(ground_cell.reshape(grid.rings, grid.sectors), rows, -1), axis=0)
+        src_ring = inward.reshape(-1)[fc]
+        src = np.maximum(src_ring, 0) * grid.sectors + fc % grid.sectors
+        pred = c0[src] + a[src] * mx[fc] + b[src] * my[fc]
+        level = (src_ring >= 0) & (np.abs(mz[fc] - pred) <= _FOOT_LEVEL_M)
+        ground_cell[fc[level]] = True
 
     def _fill(self, cell_h: np.ndarray) -> np.ndarray:
         """

@@ -43,6 +43,30 @@ def test_ground_precision_and_recall_exceed_095_with_a_ramp_and_a_pit() -> None:
     assert precision >= 0.95 and recall >= 0.95, (precision, recall)
 
 
+def test_the_feet_of_hoarding_and_cabins_seen_across_the_ground_are_not_ground() -> None:
+    # From a 2.75 m machine roof each ring meets a wall 20 m off anywhere up to a ring spacing
+    # (0.7 m) above the ground: a line of low points on flat ground in front of it.
+    walls = [Box(0, -19, 40, 0.1, 2.0, kind='wall'), Box(20.5, 0, 0.1, 40, 2.0, kind='wall'),
+             Box(-12, 6, 6, 2.5, 2.6, kind='cabin')]
+    scene = Scene(sensor_height_m=2.75, boxes=walls + [worker(6, 2), worker(-5, -4)])
+    ex = Extractor(ExtractionConfig(ground=GroundConfig(sensor_height_m=2.75)))
+    tp = fp = fn = low_ground = low = 0
+    for i in range(3):
+        pts, truth = revolution(scene, seed=i)
+        res = ex.process(pts, i * 100_000_000)
+        g = res.label == P.LABEL_GROUND
+        t = truth == 0
+        tp += np.count_nonzero(g & t)
+        fp += np.count_nonzero(g & ~t)
+        fn += np.count_nonzero(~g & t)
+        wall_low = (truth >= 1) & (truth <= 3) & (res.ground.height_m < 0.45)
+        low += np.count_nonzero(wall_low)
+        low_ground += np.count_nonzero(wall_low & g)
+    assert tp / (tp + fp) >= 0.98 and tp / (tp + fn) >= 0.98, (tp, fp, fn)
+    # Only the lowest few centimetres of a wall are level with the ground before it.
+    assert low > 300 and low_ground <= 0.2 * low, (low_ground, low)
+
+
 def test_the_range_image_holds_the_seven_dimensional_record() -> None:
     pts, _ = revolution(Scene(), seed=0)
     xyz = np.stack([pts['x'], pts['y'], pts['z']], axis=1)

@@ -75,10 +75,6 @@ def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_swing
     assert s.worker_precision() >= 0.98, s.summary()
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'short of target since the site structure was added to backhoe_swing (cabins, container, '
-    'stacks, hoarding): ground precision 0.858, recall 0.997 (structure tops and hoarding '
-    'bottoms taken for ground)'))
 def test_ground_is_found_from_the_swinging_machine(backhoe_swing) -> None:
     s = backhoe_swing
     assert s.ground_precision() >= 0.95 and s.ground_recall() >= 0.95, s.summary()
