@@ -39,6 +39,8 @@ from ros_cw_safety.sim.yamlnodes import Fields, ScenarioError, YNode, compose
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / 'scenarios'
 POSTURES = ('standing', 'crouching', 'sitting')
 MAX_WALK_SPEED_MPS = 1.5
+# A backhoe's tracks take about a second to reach travel speed and to stop: no velocity step.
+TRAVEL_RAMP_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -435,8 +437,11 @@ def _machine(node: YNode, duration_s: float) -> MachineSpec:
             raise pn.fail('"to" is only for mode travel', key='to')
         if mode == 'travel':
             px, py = phases[-1].to if phases and phases[-1].to else (x, y)
-            # travel speed of a small backhoe is at most ~1.5 m/s (5 km/h)
-            speed = math.hypot(to[0] - px, to[1] - py) / (until - last)
+            # travel speed of a small backhoe is at most ~1.5 m/s (5 km/h); the cruise speed is
+            # above the mean by the acceleration and braking time
+            span = until - last
+            ramp = min(TRAVEL_RAMP_S, span / 4)
+            speed = math.hypot(to[0] - px, to[1] - py) / (span - ramp)
             if speed > 1.5:
                 raise pn.fail(f'travel needs {speed:.2f} m/s, more than a backhoe does (1.5)',
                               key='to')

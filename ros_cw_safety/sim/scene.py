@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ros_cw_safety.sim.scenario import (
+    TRAVEL_RAMP_S,
     BoxRegion,
     MachineSpec,
     Scenario,
@@ -268,6 +269,23 @@ _CYCLE = np.array([
 ])
 
 
+def travel_fraction(u: float, ramp: float) -> float:
+    """
+    Fraction of a travel done at ``u`` (0..1 of its time): a trapezoidal speed profile.
+
+    ``ramp`` is the acceleration (and braking) time as a fraction of the travel time, at most
+    a quarter; the cruise speed is the mean speed / (1 - ramp).
+    """
+    r = min(max(ramp, 1e-9), 0.25)
+    v = 1.0 / (1.0 - r)
+    u = min(max(u, 0.0), 1.0)
+    if u < r:
+        return 0.5 * v * u * u / r
+    if u > 1.0 - r:
+        return 1.0 - 0.5 * v * (1.0 - u) ** 2 / r
+    return 0.5 * v * r + v * (u - r)
+
+
 class MachineModel:
     """Backhoe kinematics: schedule (dig cycle / idle / travel), swing and front."""
 
@@ -307,7 +325,8 @@ class MachineModel:
                 cyc_time += dt
             elif ph.mode == 'travel' and dt > 0:
                 target = np.array(ph.to)
-                frac = dt / (ph.until_s - start)
+                span = ph.until_s - start
+                frac = travel_fraction(dt / span, TRAVEL_RAMP_S / span)
                 xy = xy + frac * (target - xy)
             if t < ph.until_s:
                 operating = ph.mode != 'idle'
