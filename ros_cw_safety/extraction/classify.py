@@ -21,6 +21,9 @@ from ros_cw_safety.extraction.config import ClassifyConfig, MachineConfig
 _PERSON_WIDTH_M = 0.45
 _PERSON_HEIGHT_M = 1.7
 _ELEVATIONS_RAD = np.radians(np.arange(-15.0, 16.0, 2.0))
+# Above this height only a person's head (and a raised arm) is left to see, no wider than this.
+_HEAD_ONLY_BOTTOM_M = 1.6
+_HEAD_MAX_SIDE_M = 0.45
 
 
 def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
@@ -187,6 +190,10 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # Lowest point: near the ground, or near the lowest laser where that passes above it.
     bottom_ok = extras['bottom_m'] <= np.maximum(cfg.worker_max_bottom_m,
                                                  lowest_beam_height(rng, hs) + 0.3)
+    # Where the lowest laser passes over a person's shoulders (close to a high mount) only his
+    # head shows, and a raised arm: a patch that size, not a beam's top seen along its length.
+    head_only = extras['bottom_m'] > _HEAD_ONLY_BOTTOM_M
+    head_ok = ~head_only | (long_side <= _HEAD_MAX_SIDE_M)
     # A person hit by several lasers shows on more than one of them (a lone ring segment at
     # head height in the open is a rope, a truck's edge or a roof line).
     rings_ok = (extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4)
@@ -195,7 +202,7 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
               & (extras['width_m'] >= cfg.worker_min_width_m)
               & (extras['ring_width_m'] >= cfg.worker_min_ring_width_m)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
-              & bottom_ok & rings_ok & dense)
+              & bottom_ok & head_ok & rings_ok & dense)
     vehicle = (long_side >= cfg.vehicle_min_length_m) & (h >= cfg.vehicle_min_height_m)
     cls = np.full(cands.size, contract.CLASS_OTHER, dtype=np.uint8)
     cls[vehicle] = contract.CLASS_VEHICLE

@@ -7,7 +7,7 @@ from extraction_eval import Score, score_objects
 from extraction_scenes import Box, Scene, revolution, worker
 from ros_cw_safety import contract
 from ros_cw_safety.extraction import ExtractionConfig, Extractor
-from ros_cw_safety.extraction.config import MachineConfig
+from ros_cw_safety.extraction.config import GroundConfig, MachineConfig
 
 CLUTTER = [Box(22, -12, 2.5, 6.5, 3.0, 0.3, kind='truck'),
            Box(7, -6, 0.38, 0.38, 0.7, kind='cone'),
@@ -175,3 +175,17 @@ def test_the_vectorised_union_find_gives_scipys_connected_components() -> None:
         graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
         k2, lab2 = connected_components(graph, directed=False)
         assert k == k2 and np.array_equal(lab, lab2)
+
+
+def test_close_to_a_high_mount_a_beam_top_is_not_a_worker_but_a_tall_persons_head_is() -> None:
+    # From 2.75 m the lowest laser passes 2 m above the ground 2.6 m off: all that shows of a
+    # person there is his head; the machine's boom top (0.6 m along, 2 m up) is no head.
+    beam = Box(2.4, -1.1, 0.6, 0.3, 0.25, z0=1.95, kind='beam')
+    tall = Box(-4.3, 1.0, 0.35, 0.3, 2.1, kind='worker')
+    ex = Extractor(ExtractionConfig(ground=GroundConfig(sensor_height_m=2.75)))
+    for i in range(3):
+        pts, _ = revolution(Scene(sensor_height_m=2.75, boxes=[beam, tall]), seed=i)
+        c = ex.process(pts, i * 100_000_000).candidates
+        near = [np.hypot(c['x'] - b.x, c['y'] - b.y).argmin() for b in (beam, tall)]
+        assert c['object_class'][near[0]] != contract.CLASS_WORKER
+        assert c['object_class'][near[1]] == contract.CLASS_WORKER

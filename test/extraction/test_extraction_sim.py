@@ -42,7 +42,7 @@ def test_ground_precision_and_recall_exceed_095_on_a_sloped_site_with_a_pit() ->
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    'short of target: recall 0.967 (precision 0.983, ground 0.993/0.993): w4 under the '
+    'short of target: recall 0.967 (precision 1.0, ground 0.997/0.990): w4 under the '
     'deck overhang merged with the machine, and once at 11.6 m with 17 points'))
 def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     s = evaluate(sloped('fixed_site', 0.08, 0.04), SPREAD, cfg=scenario_config('fixed_site'),
@@ -53,9 +53,10 @@ def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
 
 
 @pytest.mark.xfail(strict=False, reason=(
-    'short of target: recall/precision 0.967 (w4 stands under the deck overhang, '
-    'which is nearer the sensor than he is: merged with the machine; w2 walking down into '
-    'the pit shows only his head at terrain level; 2 machine parts worker-sized)'))
+    'short of target: recall 0.967, precision 0.968 (w4 passes under the deck overhang, '
+    'which is nearer the sensor than he is: his legs touch the tracks, merged with the '
+    'machine; w2 walking down into the pit shows only his head at terrain level; 2 machine '
+    'parts worker-sized: the bucket in the pit, an arm edge)'))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed_site(
         fixed_site) -> None:
     s = fixed_site
@@ -64,9 +65,6 @@ def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed
     assert s.worker_precision() >= 0.98, s.summary()
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    'short of target since the roof-corner mount (2.75 m, sees the cab deck): recall 1.0, '
-    'precision 0.964 (48 upright samples)'))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_swinging_machine(
         backhoe_swing) -> None:
     s = backhoe_swing
