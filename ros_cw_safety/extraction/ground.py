@@ -232,13 +232,16 @@ class GroundEstimator:
         """MSAC + least-squares refit of the major plane near the current prior."""
         cfg = self.cfg
         prior = self._plane
-        vi = np.flatnonzero(valid)
-        if vi.size < 3:
+        n_valid = int(np.count_nonzero(valid))
+        if n_valid < 3:
             return prior, False, 0
         # A strided subset (the range image order spreads it over the whole revolution).
-        stride = max(1, vi.size // (4 * cfg.ransac_sample_points))
+        stride = max(1, n_valid // (4 * cfg.ransac_sample_points))
         # np.take and index arrays: fancy/boolean row selection of (n, 3) is several x slower.
-        pts = np.take(xyz, vi[::stride], axis=0).astype(np.float64)
+        if n_valid == valid.shape[0]:
+            pts = xyz[::stride].astype(np.float64)
+        else:
+            pts = np.take(xyz, np.flatnonzero(valid)[::stride], axis=0).astype(np.float64)
         band = np.take(pts, np.flatnonzero(np.abs(prior.height(pts)) < cfg.prior_band_m), axis=0)
         if band.shape[0] < 20 and prior is not self._prior:
             prior = self._prior
