@@ -28,10 +28,15 @@ class TrackerConfig:
         'Gate of the nearest-cluster baseline, m.', min=0.1))
     measurement_std_m: float = field(default=0.2, metadata=meta(
         'Standard deviation of a cluster centroid, m (occlusion shifts centroids).', min=0.001))
-    process_accel_std_mps2: float = field(default=2.0, metadata=meta(
-        'White-noise acceleration of the constant-velocity model, m/s^2 (a worker starts or '
-        'stops walking within about a second; 1.0 made the status lag: bench_tracker_sim.py).',
-        min=0.001))
+    process_accel_std_mps2: float = field(default=1.0, metadata=meta(
+        'White-noise acceleration of the constant-velocity model, m/s^2 (2.0 widened the gates: '
+        'on fixed_site with odometry poses parts labelled worker formed tracks, MOTA 0.87 -> '
+        '0.76: bench_tracker_sim.py).', min=0.001))
+    status_accel_std_mps2: float = field(default=2.0, metadata=meta(
+        'White-noise acceleration of a second constant-velocity filter on the same detections '
+        'whose speed drives only the status: a worker starts and stops within about a second, '
+        'and the tracking filter\'s speed lagged; 0: the status uses the tracking filter, '
+        'm/s^2.', min=0.0))
     initial_velocity_std_mps: float = field(default=1.5, metadata=meta(
         'Velocity standard deviation of a new track, m/s.', min=0.01))
     confirm_hits: int = field(default=3, metadata=meta(

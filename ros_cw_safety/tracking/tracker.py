@@ -213,6 +213,7 @@ class Tracker:
         self._max_speed[CLASS_VEHICLE] = c.max_speed_vehicle_mps
         self._max_speed[CLASS_STATIC] = c.max_speed_static_mps
         self._r = c.measurement_std_m ** 2
+        self._qs_ratio = (c.status_accel_std_mps2 / c.process_accel_std_mps2) ** 2
         self._win_mask = (1 << c.confirm_window) - 1
         self._next_id = 1
         self.counters = TrackerCounters()
@@ -221,6 +222,10 @@ class Tracker:
     def _clear(self) -> None:
         self._x = np.zeros((0, 4))
         self._p = np.zeros((0, 4, 4))
+        # The status filter: the same model with more process noise, whose speed follows a
+        # worker's starts and stops without widening the tracking filter's gates.
+        self._xs = np.zeros((0, 4))
+        self._ps = np.zeros((0, 4, 4))
         self._s = self._empty_state(0)
         self._trails: list[deque] = []
         self._lost: list[dict] = []  # deleted confirmed worker tracks, for re-identification
@@ -328,7 +333,10 @@ class Tracker:
         st['revs'] += 1
         if len(ti):
             # A detection describes its scan time: back to the stamp along the track.
-            self._kalman_update(ti, z[di] - self._x[ti, 2:] * scan_dt[di, None])
+            zt = z[di] - self._x[ti, 2:] * scan_dt[di, None]
+            self._x[ti], self._p[ti] = self._kalman_update(self._x[ti], self._p[ti], zt)
+            if self.config.status_accel_std_mps2 > 0.0:
+                self._xs[ti], self._ps[ti] = self._kalman_update(self._xs[ti], self._ps[ti], zt)
             self._observe(ti, xyz[di, 2], size[di], height[di], z[di], det_class[di],
                           stamp_ns, dt)
         if self._provisional:
@@ -380,10 +388,16 @@ class Tracker:
         f, qm = self._transition(dt)
         self._x = self._x @ f.T
         self._p = f @ self._p @ f.T + qm
+        status = self.config.status_accel_std_mps2 > 0.0
+        if status:
+            self._xs = self._xs @ f.T
+            self._ps = f @ self._ps @ f.T + qm * self._qs_ratio
         occluded = self._s['occluded']
         if occluded.any() and self.config.coast_velocity_decay_per_s > 0.0:
             keep = (1.0 - self.config.coast_velocity_decay_per_s) ** dt
             self._x[occluded, 2:] *= keep
+            if status:
+                self._xs[occluded, 2:] *= keep
 
     @functools.lru_cache(maxsize=8)  # noqa: B019 - a few distinct dt per tracker
     def _transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -426,6 +440,7 @@ class Tracker:
             for tid in self._s['id'][~keep].tolist():
                 self._provisional.pop(tid, None)
         self._x, self._p = self._x[keep], self._p[keep]
+        self._xs, self._ps = self._xs[keep], self._ps[keep]
         self._s = {k: v[keep] for k, v in self._s.items()}
         self._trails = [t for t, k in zip(self._trails, keep.tolist(), strict=True) if k]
 
@@ -525,21 +540,20 @@ class Tracker:
         spikes = (near & self._s['confirmed'][:, None]).any(axis=0) & ~feasible.any(axis=0)
         self.counters.spikes_rejected += int(spikes.sum())
 
-    def _kalman_update(self, ti: np.ndarray, z: np.ndarray) -> None:
-        x, p = self._x[ti], self._p[ti]
+    def _kalman_update(self, x: np.ndarray, p: np.ndarray,
+                       z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # S = P[:2, :2] + R, inverted in closed form (2x2 per track).
         s00, s11, s01 = p[:, 0, 0] + self._r, p[:, 1, 1] + self._r, p[:, 0, 1]
         det = s00 * s11 - s01 * s01
-        s_inv = np.empty((len(ti), 2, 2))
+        s_inv = np.empty((len(x), 2, 2))
         s_inv[:, 0, 0], s_inv[:, 1, 1] = s11 / det, s00 / det
         s_inv[:, 0, 1] = s_inv[:, 1, 0] = -s01 / det
         k = p[:, :, :2] @ s_inv  # (k, 4, 2)
         y = z - x[:, :2]
-        self._x[ti] = x + np.einsum('kij,kj->ki', k, y)
         # P - K H P (H = [I 0]), symmetrised: cheaper than the Joseph form and as stable for
         # this optimal gain with a 2x2 innovation.
         p_new = p - k @ p[:, :2, :]
-        self._p[ti] = 0.5 * (p_new + p_new.transpose(0, 2, 1))
+        return x + np.einsum('kij,kj->ki', k, y), 0.5 * (p_new + p_new.transpose(0, 2, 1))
 
     def _alpha(self, dt: float, tau: float) -> float:
         return 1.0 if tau <= 0.0 or dt <= 0.0 else 1.0 - math.exp(-dt / tau)
@@ -616,6 +630,8 @@ class Tracker:
         x0[:, :2] = z
         self._x = np.vstack([self._x, x0])
         self._p = np.concatenate([self._p, np.broadcast_to(p0, (n, 4, 4))], axis=0)
+        self._xs = np.vstack([self._xs, x0])
+        self._ps = np.concatenate([self._ps, np.broadcast_to(p0, (n, 4, 4))], axis=0)
         self._s = {k: np.concatenate([v, new[k]]) for k, v in self._s.items()}
         self._trails += [deque(maxlen=max(c.trail_length, 1)) for _ in range(n)]
 
@@ -625,7 +641,8 @@ class Tracker:
         c = self.config
         st = self._s
         a_speed = self._alpha(dt, c.speed_smoothing_s)
-        speeds = np.hypot(self._x[:, 2], self._x[:, 3])
+        v = self._xs if c.status_accel_std_mps2 > 0.0 else self._x
+        speeds = np.hypot(v[:, 2], v[:, 3])
         st['speed'] = np.where(st['hits'] > 1, st['speed'] + a_speed * (speeds - st['speed']),
                                0.0)
         st['moving'] = np.where(st['moving'], st['speed'] >= c.stopping_speed_mps,

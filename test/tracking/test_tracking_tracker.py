@@ -12,6 +12,7 @@ from ros_cw_safety.contract import (
     CLASS_VEHICLE,
     CLASS_WORKER,
     TRACK_KEYS,
+    TRACK_STATUS_STOPPING,
 )
 from ros_cw_safety.errors import ConfigError
 from ros_cw_safety.tracking import (
@@ -125,6 +126,21 @@ def test_status_follows_speed_with_hysteresis_and_height_for_sitting() -> None:
     # Hysteresis: once moving, a single slow revolution does not flip the status back.
     changes = sum(a != b for a, b in zip(status, status[1:], strict=False))
     assert changes <= 4
+
+
+def test_the_status_filter_follows_a_stop_sooner_and_leaves_the_tracks_alone() -> None:
+    rng = np.random.default_rng(1)
+    # Walks at 1 m/s, stops dead at revolution 40 (centroid jitter 3 cm).
+    frames = [[(5.0 + 0.1 * min(k, 40) + rng.normal(0, 0.03), rng.normal(0, 0.03))]
+              for k in range(80)]
+    runs = {q: _run(Tracker(TrackerConfig(status_accel_std_mps2=q)), frames)
+            for q in (2.0, 0.0)}
+    stopped = {q: next(k for k in range(40, 80) if out[k][0].status == TRACK_STATUS_STOPPING)
+               for q, out in runs.items()}
+    assert stopped[2.0] <= 40 + 8 < stopped[0.0]  # within 0.8 s, before the tracking filter
+    # Only the status differs: positions and velocities are the tracking filter's.
+    for a, b in zip(runs[2.0][2:], runs[0.0][2:], strict=True):
+        assert (a[0].x, a[0].y, a[0].vx, a[0].vy) == (b[0].x, b[0].y, b[0].vx, b[0].vy)
 
 
 def test_class_is_the_vote_over_the_tracks_history() -> None:
