@@ -4,7 +4,10 @@ Benchmark: ms per revolution of the whole extraction, with Patchwork++ timed on 
 Revolutions: the real outdoor pcap (strongest return) and indoor bag (dual return), and
 analytic full-FOV site scenes (single ~29k and dual ~57k points: ground + walls ring + workers,
 every laser returns). Reports the median and 90th percentile of each stage and of
-Patchwork++'s ``estimateGround`` on the same revolutions, in the same run, on one core.
+Patchwork++'s ``estimateGround`` on the same revolutions, in the same run, on one core, and the
+thread CPU time of the whole extraction, of Patchwork++ and of our range image + ground alone,
+with their ratios (the wall-clock columns swing with the load of a shared machine; CPU-time
+ratios within one run do not).
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_extraction.py
 """
@@ -29,6 +32,8 @@ from extraction_real import bag_revolutions, pcap_revolutions  # noqa: E402
 from extraction_scenes import Box, Scene, revolution, worker  # noqa: E402
 from ros_cw_safety.extraction import STAGES, ExtractionConfig, Extractor  # noqa: E402
 from ros_cw_safety.extraction.config import GroundConfig  # noqa: E402
+from ros_cw_safety.extraction.ground import GroundEstimator  # noqa: E402
+from ros_cw_safety.extraction.range_image import project  # noqa: E402
 
 
 def _full_scene() -> Scene:
@@ -54,6 +59,11 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
     """Time the extraction and Patchwork++ on the same revolutions."""
     ex = Extractor(cfg)
     pw = _patchwork(cfg.ground.sensor_height_m)
+    # The ground alone (range image + plane + local ground), as Patchwork++ is timed: a second
+    # estimator on the same revolutions, CPU time.
+    gnd = GroundEstimator(cfg.ground)
+    rcfg = cfg.range_image
+    ground_cpu_ms = []
     for pts in revs[:2]:  # warm-up (first-call allocations, plane prior)
         ex.process(pts, 0)
     stages = {k: [] for k in STAGES}
@@ -71,6 +81,13 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
             pw.estimateGround(cloud)
             pw_ms.append((time.perf_counter() - t0) * 1e3)
             pw_cpu_ms.append((time.thread_time() - c0) * 1e3)
+            c0 = time.thread_time()
+            xyz = np.stack([pts['x'], pts['y'], pts['z']], axis=1)
+            gnd.estimate(xyz, project(xyz, pts['intensity'], pts['ring'],
+                                      azimuth_resolution_deg=rcfg.azimuth_resolution_deg,
+                                      min_range_m=rcfg.min_range_m,
+                                      max_range_m=rcfg.max_range_m))
+            ground_cpu_ms.append((time.thread_time() - c0) * 1e3)
     n = int(np.median([p.shape[0] for p in revs]))
     row = {'name': name, 'points': n}
     for k, v in stages.items():
@@ -80,6 +97,7 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
     # than the wall-clock stages (min: the least disturbed run).
     row['cpu'] = (float(np.median(cpu_ms)), float(np.min(cpu_ms)))
     row['patchwork_cpu'] = (float(np.median(pw_cpu_ms)), float(np.min(pw_cpu_ms)))
+    row['ground_cpu'] = (float(np.median(ground_cpu_ms)), float(np.min(ground_cpu_ms)))
     return row
 
 
@@ -105,14 +123,20 @@ def main(argv: list[str] | None = None) -> int:
               args.repeats),
     ]
     cols = ['range_image', 'ground', 'clustering', 'classify', 'background', 'total',
-            'patchwork', 'cpu', 'patchwork_cpu']
+            'patchwork', 'cpu', 'patchwork_cpu', 'ground_cpu']
     print(f'{"revolutions":34s} {"points":>7s} ' + ' '.join(f'{c:>16s}' for c in cols))
     for r in rows:
         cells = ' '.join(f'{r[c][0]:7.2f} / {r[c][1]:6.2f}' for c in cols)
         print(f'{r["name"]:34s} {r["points"]:7d} {cells}')
     print('ms per revolution: median / p90 (wall clock); patchwork = pypatchworkpp '
           'estimateGround; cpu, patchwork_cpu: thread CPU time of the whole extraction and '
-          'of Patchwork++, median / min')
+          'of Patchwork++, median / min; ground_cpu: thread CPU time of range image + ground '
+          'alone, median / min')
+    # Ratios within one run are what a shared, loaded machine still measures fairly.
+    for r in rows:
+        print(f'{r["name"]:34s} ground / Patchwork++ '
+              f'{r["ground_cpu"][0] / r["patchwork_cpu"][0]:.2f} (cpu, median); '
+              f'whole extraction / Patchwork++ {r["cpu"][0] / r["patchwork_cpu"][0]:.2f}')
     la = os.getloadavg()
     print(f'load average (1, 5, 15 min): {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}')
     return 0
