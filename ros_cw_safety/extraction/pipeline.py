@@ -37,17 +37,6 @@ _CROUCH_SHIFT_M = 0.45
 STAGES = ('range_image', 'ground', 'clustering', 'classify', 'background', 'total')
 
 
-def _xyz(points: np.ndarray) -> np.ndarray:
-    """(N, 3) float32 C-contiguous x, y, z of a POINT_DTYPE revolution."""
-    if points.dtype == P.POINT_DTYPE and points.flags['C_CONTIGUOUS']:
-        # x, y, z are the first three float32 of each 24-byte record: one strided copy.
-        rec = points.view(np.float32).reshape(points.shape[0], P.POINT_DTYPE.itemsize // 4)
-        return np.ascontiguousarray(rec[:, :3])
-    xyz = np.empty((points.shape[0], 3), dtype=np.float32)
-    xyz[:, 0], xyz[:, 1], xyz[:, 2] = points['x'], points['y'], points['z']
-    return xyz
-
-
 @dataclass
 class ExtractionResult:
     """
@@ -109,7 +98,8 @@ class Extractor:
         """
         cfg = self.cfg
         t0 = time.perf_counter()
-        xyz = _xyz(points)
+        xyz = np.empty((points.shape[0], 3), dtype=np.float32)
+        xyz[:, 0], xyz[:, 1], xyz[:, 2] = points['x'], points['y'], points['z']
         ri = project(xyz, points['intensity'], points['ring'],
                      azimuth_resolution_deg=cfg.range_image.azimuth_resolution_deg,
                      min_range_m=cfg.range_image.min_range_m,
