@@ -19,6 +19,9 @@ class TrackerConfig:
         'hungarian: global assignment on the gated Mahalanobis cost; nearest: the papers\' '
         'nearest-cluster association (greedy, Euclidean), kept as a baseline.',
         choices=(ASSOCIATION_HUNGARIAN, ASSOCIATION_NEAREST)))
+    confirmed_first: bool = field(default=True, metadata=meta(
+        'Hungarian in two stages: confirmed tracks take their detections first, tentative '
+        'tracks the rest (a fragment of a split worker must not win its detection).'))
     gate_chi2: float = field(default=13.8, metadata=meta(
         'Innovation gate on the squared Mahalanobis distance (2 DoF; 13.8 = 99.9 %).',
         min=1.0, max=100.0))

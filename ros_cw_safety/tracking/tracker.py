@@ -49,6 +49,17 @@ _SPEED_SLACK_M = 0.5
 _CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], dtype=bool)
 
 
+def _assign(cost: np.ndarray, feasible: np.ndarray, rows: np.ndarray,
+            cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hungarian assignment of track ``rows`` to detection ``cols``; feasible pairs only."""
+    if not len(rows) or not len(cols):
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    r, k = linear_sum_assignment(cost[np.ix_(rows, cols)])
+    r, k = rows[r], cols[k]
+    ok = feasible[r, k]
+    return r[ok].astype(np.int64), k[ok].astype(np.int64)
+
+
 class LateCandidatesError(CwSafetyError):
     """Candidates stamped at or before the last update (late or duplicated delivery)."""
 
@@ -512,9 +523,16 @@ class Tracker:
             if not feasible.any():
                 return none, none
             cost = np.where(feasible, d2 + np.log(det)[:, None], _INFEASIBLE)
-            rows, cols = linear_sum_assignment(cost)
-            ok = feasible[rows, cols]
-            return rows[ok], cols[ok]
+            if not c.confirmed_first:
+                return _assign(cost, feasible, np.arange(n), np.arange(m))
+            # Confirmed tracks choose first, tentative ones take the rest: a tentative track
+            # (often a fragment of a split worker) must not win a worker's detection from its
+            # confirmed track, which would then coast beside it as a duplicate.
+            conf = st['confirmed']
+            ti, di = _assign(cost, feasible, np.flatnonzero(conf), np.arange(m))
+            left = np.setdiff1d(np.arange(m), di, assume_unique=True)
+            tt, dt = _assign(cost, feasible, np.flatnonzero(~conf), left)
+            return np.concatenate([ti, tt]), np.concatenate([di, dt])
         # The papers' nearest cluster: greedy by Euclidean distance inside a fixed gate.
         in_gate = dist2 <= c.nearest_gate_m ** 2
         feasible = in_gate & reachable

@@ -51,6 +51,19 @@ def test_crossing_workers_keep_their_ids() -> None:
     assert tracker.counters.tracks_born == 2
 
 
+def test_a_split_detection_does_not_leave_a_duplicate_beside_the_worker() -> None:
+    # Revolution 20 splits the walking worker into two fragments; the centroid then sits
+    # 0.3 m aside (an arm, a carried board): nearer the fragment's new track than the
+    # prediction of the worker's track, which must keep the detections all the same.
+    frames = [[(0.1 * k, 0.0)] if k < 20 else
+              [(0.1 * k, 0.0), (0.1 * k, 0.35)] if k == 20 else [(0.1 * k, 0.3)]
+              for k in range(40)]
+    for confirmed_first, duplicate in ((True, False), (False, True)):
+        out = _run(Tracker(TrackerConfig(confirmed_first=confirmed_first)), frames)
+        assert all(rev[0].id == 1 for rev in out[3:])
+        assert any(rev[0].occluded or len(rev) > 1 for rev in out[20:]) == duplicate
+
+
 def test_a_missed_detection_coasts_the_track_flagged_occluded() -> None:
     tracker = Tracker()
     frames = [[_walk((0.0, 5.0), (1.0, 0.0), k)] for k in range(30)]
