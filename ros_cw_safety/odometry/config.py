@@ -78,6 +78,11 @@ class OdometryConfig:
         'ground_band_m in height is bare ground, m.', min=0.1))
     ground_band_m: float = field(default=0.25, metadata=meta(
         'Height span of a bare-ground cell, m.', min=0.01))
+    ground_feet: bool = field(default=True, metadata=meta(
+        'Also leave out of the ICP source the ground at the foot of objects (a cell that spans '
+        'more than ground_band_m, level with a bare-ground neighbour: its lowest '
+        'ground_band_m): those rings move with the scanner and pinned travel at the '
+        'prediction (bench_odometry_sim.py odometry_travel_site).'))
     ground_constraint: bool = field(default=True, metadata=meta(
         'Correct z, roll and pitch of each registration against a height map of the ground '
         '(LeGO-LOAM-style two-step; KISS-ICP keeps x, y, yaw): with the ground thinned, '

@@ -25,20 +25,28 @@ def _keys(xy: np.ndarray, cell_m: float) -> np.ndarray:
 
 
 def ground_mask(frame: np.ndarray, points: np.ndarray, cell_m: float,
-                band_m: float) -> np.ndarray:
+                band_m: float, feet: bool = False) -> np.ndarray:
     """
     Which of ``points`` are ground-like (both (N, 3), the same frame).
 
     Ground-like: in a ``cell_m`` column of ``frame`` whose points span less than ``band_m`` in
     height (bare ground: a wall, a person or a truck side spans more), and within ``band_m`` of
-    the column's lowest point.
+    the column's lowest point. With ``feet``, also the ground at the foot of an object: in a
+    column that spans more, but whose lowest point is level (``band_m``) with a bare-ground
+    neighbour, the points within ``band_m`` of that lowest point (and an object's lowest
+    ``band_m`` with them).
     """
-    return ground_masks(frame, [points], cell_m, band_m)[0]
+    return ground_masks(frame, [points], cell_m, band_m, [feet])[0]
+
+
+_NEIGHBOURS = np.array([dx * _KEY_SCALE + dy for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+                        if dx or dy], dtype=np.int64)
 
 
 def ground_masks(frame: np.ndarray, point_sets: list[np.ndarray], cell_m: float,
-                 band_m: float) -> list[np.ndarray]:
+                 band_m: float, feet: list[bool] | None = None) -> list[np.ndarray]:
     """``ground_mask`` of several point sets against one ``frame`` (its columns once)."""
+    feet = [False] * len(point_sets) if feet is None else list(feet)
     if not len(frame):
         return [np.zeros(len(p), dtype=bool) for p in point_sets]
     cells, inv = np.unique(_keys(frame[:, :2], cell_m), return_inverse=True)
@@ -47,14 +55,23 @@ def ground_masks(frame: np.ndarray, point_sets: list[np.ndarray], cell_m: float,
     np.minimum.at(lo, inv, frame[:, 2])
     np.maximum.at(hi, inv, frame[:, 2])
     flat = hi - lo < band_m
+    footed = flat
+    if any(feet):
+        # The ground rings at a wall's or a truck's foot move with the scanner like bare
+        # ground; kept in the ICP source they pin a travel at its prediction.
+        nb = cells[:, None] + _NEIGHBOURS
+        j = np.clip(np.searchsorted(cells, nb), 0, len(cells) - 1)
+        level = (cells[j] == nb) & flat[j] & (np.abs(lo[j] - lo[:, None]) < band_m)
+        footed = flat | level.any(axis=1)
     out = []
-    for points in point_sets:
+    for points, with_feet in zip(point_sets, feet, strict=True):
         if not len(points):
             out.append(np.zeros(0, dtype=bool))
             continue
         sk = _keys(points[:, :2], cell_m)
         j = np.clip(np.searchsorted(cells, sk), 0, len(cells) - 1)
-        out.append((cells[j] == sk) & flat[j] & (points[:, 2] - lo[j] < band_m))
+        ground = footed if with_feet else flat
+        out.append((cells[j] == sk) & ground[j] & (points[:, 2] - lo[j] < band_m))
     return out
 
 

@@ -122,6 +122,43 @@ def fractional_motion(delta: np.ndarray, fraction: float) -> np.ndarray:
     return out
 
 
+def _hat(w: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+
+
+def _left_jacobian(w: np.ndarray) -> np.ndarray:
+    # SO(3) left Jacobian V: t = V v for the twist (w, v); series below 1e-6 rad.
+    th = float(np.linalg.norm(w))
+    k = _hat(w)
+    if th < 1e-6:
+        return np.eye(3) + 0.5 * k + k @ k / 6.0
+    return (np.eye(3) + (1.0 - math.cos(th)) / th**2 * k
+            + (th - math.sin(th)) / th**3 * (k @ k))
+
+
+def motion_velocity(delta: np.ndarray, duration_s: float) -> np.ndarray:
+    """
+    Twist per second of the motion ``delta`` (4x4) over ``duration_s`` (the SE(3) logarithm).
+
+    (6,): rotation vector, then linear velocity. A swing about a centre away from the sensor is
+    one constant twist, whatever the span it is measured over.
+    """
+    if duration_s <= 0.0:
+        return np.zeros(6)
+    w = Rotation.from_matrix(delta[:3, :3]).as_rotvec()
+    v = np.linalg.solve(_left_jacobian(w), delta[:3, 3])
+    return np.r_[w, v] / duration_s
+
+
+def velocity_motion(velocity: np.ndarray, duration_s: float) -> np.ndarray:
+    """4x4 motion of a ``motion_velocity`` twist over ``duration_s`` (the SE(3) exponential)."""
+    xi = np.asarray(velocity, dtype=float) * duration_s
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_rotvec(xi[:3]).as_matrix()
+    out[:3, 3] = _left_jacobian(xi[:3]) @ xi[3:]
+    return out
+
+
 def constraint_eigenvalues(points: np.ndarray) -> tuple[float, float]:
     """
     Normalised smallest eigenvalues of the point-to-plane information in translation and rotation.
@@ -184,9 +221,12 @@ class LidarOdometry:
         self._ground = GroundHeightMap(c.ground_cell_m)
         self._threshold = self._new_threshold()
         self._last_pose = np.eye(4)
-        self._last_delta = np.eye(4)
+        # Motion model: the twist per second (rotation vector, linear velocity; sensor frame)
+        # between the last two committed revolutions; it deskews and predicts the next one.
+        self._velocity = np.zeros(6)
+        self._last_end_s: float | None = None  # last point of the last committed revolution
         self._last_ns: int | None = None
-        self._last_span_s = 0.0
+        self._last_dt_s = 0.1
         # odom <- map: KISS-ICP's map frame is the sensor at the end of the first revolution;
         # odom is the sensor at its stamp (first point). Known once the second registration
         # gives the velocity (identity for a still scanner).
@@ -205,7 +245,8 @@ class LidarOdometry:
 
     def predicted_pose(self) -> np.ndarray:
         """Constant-velocity prediction of the next revolution's end pose, odom."""
-        return self._odom_from_map @ self._last_pose @ self._last_delta
+        return self._odom_from_map @ self._last_pose @ velocity_motion(self._velocity,
+                                                                       self._last_dt_s)
 
     def register(self, points: np.ndarray, stamp_ns: int,
                  movers_odom: np.ndarray | None = None) -> OdometryResult:
@@ -236,7 +277,10 @@ class LidarOdometry:
             xyz, times = xyz[valid], times[valid]
         span = float(times.max() - times.min()) if len(times) else 0.0
         stamps = times if c.deskew and span > _MIN_DESKEW_SPAN_S else np.zeros(0)
-        initial_guess = self._last_pose @ self._last_delta  # map frame
+        # The revolution's last point: KISS-ICP's pose is there.
+        end_s = stamp_ns * 1e-9 + (float(times.max()) if len(times) else 0.0)
+        ahead_s = dt_s if self._last_end_s is None else end_s - self._last_end_s
+        initial_guess = self._last_pose @ velocity_motion(self._velocity, ahead_s)  # map frame
 
         def prepare(delta: np.ndarray):
             # Deskew with ``delta`` (the motion over one revolution), drop tracked movers,
@@ -257,39 +301,37 @@ class LidarOdometry:
             ground_pts = np.zeros((0, 3))
             if (thin or c.ground_constraint) and len(frame):
                 g_source, g_down = ground_masks(frame, [source, frame_down], c.ground_cell_m,
-                                                c.ground_band_m)
+                                                c.ground_band_m, [c.ground_feet, False])
                 if thin:
                     source = thin_ground(source, g_source, c.ground_keep_every)
                 if c.ground_constraint:
                     ground_pts = frame_down[g_down]
             return frame_down, source, scene_points, ground_pts, n_excluded
 
-        frame_down, source, scene_points, ground_pts, n_excluded = prepare(self._last_delta)
+        frame_down, source, scene_points, ground_pts, n_excluded = prepare(
+            velocity_motion(self._velocity, span))
         sigma = float(self._threshold.get_threshold())
 
         def result(status: str, pose_end: np.ndarray, degenerate: bool, weakest: float,
                    corr_m: float, corr_deg: float) -> OdometryResult:
-            delta = self._last_delta
-            frac = min(span / dt_s, 1.0) if dt_s > 0 else 0.0
             if self._results == 0:
                 self._first_span_s = span
-            elif self._results == 1 and dt_s > 0:
-                self._odom_from_map = fractional_motion(delta, min(self._first_span_s / dt_s,
-                                                                   1.0))
+            elif self._results == 1:
+                self._odom_from_map = velocity_motion(self._velocity, self._first_span_s)
             self._results += 1
             pose_end = self._odom_from_map @ pose_end
-            pose = pose_end @ np.linalg.inv(fractional_motion(delta, frac))
-            rotvec = Rotation.from_matrix(delta[:3, :3]).as_rotvec()
+            pose = pose_end @ np.linalg.inv(velocity_motion(self._velocity, span))
             std_p, std_r = c.position_std_m, math.radians(c.rotation_std_deg)
             if status != STATUS_OK:
                 std_p, std_r = std_p * c.degraded_std_factor, std_r * c.degraded_std_factor
             cov = np.diag([std_p**2] * 3 + [std_r**2] * 3)
             self._last_ns = stamp_ns
-            self._last_span_s = span
+            if dt_s > 0:
+                self._last_dt_s = dt_s
             return OdometryResult(
                 stamp_ns=stamp_ns, pose=_orthonormal(pose), pose_end=pose_end.copy(),
-                linear_velocity=delta[:3, 3] / dt_s if dt_s > 0 else np.zeros(3),
-                angular_velocity=rotvec / dt_s if dt_s > 0 else np.zeros(3),
+                linear_velocity=self._velocity[3:].copy(),
+                angular_velocity=self._velocity[:3].copy(),
                 covariance=cov, status=status,
                 registration_ms=(time.perf_counter() - t_start) * 1e3, n_points_in=n_in,
                 n_points_used=len(source), n_points_excluded=n_excluded,
@@ -313,9 +355,13 @@ class LidarOdometry:
         if c.deskew_iterations > 1 and len(stamps) and np.isfinite(new_pose).all():
             # The scan was deskewed with the previous revolution's motion; where ICP found a
             # different motion (a swing or travel starting or stopping), deskew again with it.
+            used = velocity_motion(self._velocity, span)
             for _ in range(c.deskew_iterations - 1):
-                delta = np.linalg.inv(self._last_pose) @ _orthonormal(new_pose)
-                change = np.linalg.inv(self._last_delta) @ delta
+                found = motion_velocity(np.linalg.inv(self._last_pose) @ _orthonormal(new_pose),
+                                        ahead_s)
+                delta = velocity_motion(found, span)
+                change = np.linalg.inv(used) @ delta
+                used = delta
                 if np.linalg.norm(change[:3, 3]) < c.redeskew_min_m and \
                         _rotation_angle_deg(change[:3, :3]) < c.redeskew_min_deg:
                     break
@@ -343,8 +389,8 @@ class LidarOdometry:
             self._threshold = self._new_threshold()
             self._map.update(frame_down, _orthonormal(initial_guess))
             self._update_ground(ground_pts, _orthonormal(initial_guess))
-            self._last_delta = np.linalg.inv(self._last_pose) @ _orthonormal(initial_guess)
-            self._last_pose = _orthonormal(initial_guess)
+            self._last_pose = _orthonormal(initial_guess)  # the twist is kept
+            self._last_end_s = end_s
             return result(STATUS_RESET, self._last_pose, True, 0.0,
                           corr_m if np.isfinite(corr_m) else -1.0,
                           corr_deg if np.isfinite(corr_deg) else -1.0)
@@ -364,13 +410,21 @@ class LidarOdometry:
         self._threshold.update_model_deviation(deviation)
         self._map.update(frame_down, new_pose)
         self._update_ground(ground_pts, new_pose)
-        self._last_delta = np.linalg.inv(self._last_pose) @ new_pose
-        self._last_pose = new_pose
+        self._commit_motion(end_s, new_pose)
         if restarted:
             status = STATUS_RESTARTED
         else:
             status = STATUS_DEGENERATE if degenerate else STATUS_OK
         return result(status, new_pose, degenerate, weakest, corr_m, corr_deg)
+
+    def _commit_motion(self, end_s: float, pose: np.ndarray) -> None:
+        # Constant-twist model from the last two revolutions (KISS-ICP's), per second: a
+        # dropped revolution scales the prediction, and the deskew takes the scan's own span.
+        if self._last_end_s is not None and end_s > self._last_end_s:
+            self._velocity = motion_velocity(np.linalg.inv(self._last_pose) @ pose,
+                                             end_s - self._last_end_s)
+        self._last_pose = pose
+        self._last_end_s = end_s
 
     def _ground_corrected(self, ground_pts: np.ndarray, pose: np.ndarray) -> np.ndarray:
         # z, roll, pitch from the ground height map (ground.py); x, y, yaw stay KISS-ICP's.

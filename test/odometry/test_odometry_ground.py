@@ -84,3 +84,23 @@ def test_ground_mask_keeps_walls_and_people_out() -> None:
     m = ground_mask(frame, frame, 1.0, 0.25)
     assert not m[len(ground):].any()
     assert m[:len(ground)].mean() > 0.9
+
+
+def test_ground_at_an_objects_foot_is_ground_with_feet() -> None:
+    # Bare ground every 0.2 m from 4 m to 14 m ahead, and a wall at x = 12.5 m standing on it:
+    # the wall's cells span 2 m, but their lowest points are level with the bare cells before.
+    gx, gy = np.meshgrid(np.arange(4.0, 14.0, 0.2), np.arange(-3.0, 3.0, 0.2))
+    ground = np.c_[gx.ravel(), gy.ravel(), np.full(gx.size, -3.0)]
+    wy, wz = np.meshgrid(np.arange(-3.0, 3.0, 0.1), np.arange(-3.0, -1.0, 0.1))
+    wall = np.c_[np.full(wy.size, 12.5), wy.ravel(), wz.ravel()]
+    frame = np.concatenate([ground, wall])
+    foot = (ground[:, 0] >= 12.0) & (ground[:, 0] < 13.0)  # ground in the wall's cells
+    plain = ground_mask(frame, ground, 1.0, 0.25)
+    assert plain[~foot].all() and not plain[foot].any()
+    feet = ground_mask(frame, ground, 1.0, 0.25, feet=True)
+    assert feet.all()
+    wall_feet = ground_mask(frame, wall, 1.0, 0.25, feet=True)
+    assert not wall_feet[wall[:, 2] > -2.75].any()  # above the band: the wall stays
+    # A raised object with nothing level around it (a truck bed over a pit) stays whole.
+    bed = wall + [0.0, 0.0, 1.5]
+    assert not ground_mask(np.concatenate([ground, bed]), bed, 1.0, 0.25, feet=True).any()

@@ -125,3 +125,30 @@ def test_invalid_odometry_config_names_the_field() -> None:
         OdometryConfig(min_range_m=50.0, max_range_m=40.0)
     with pytest.raises(ConfigError, match='voxel_size_m'):
         OdometryConfig(voxel_size_m=0.0)
+
+
+def test_the_motion_model_is_a_twist_per_second() -> None:
+    # A swing about a centre off the sensor is one twist over any span; a dropped revolution
+    # (0.2 s between stamps) is predicted twice as far.
+    from ros_cw_safety.odometry.odometry import motion_velocity, velocity_motion
+
+    def at(t: float) -> np.ndarray:  # 0.6 rad/s about a pivot 1 m from the sensor
+        yaw = 0.6 * t
+        return pose(yaw, 0.8 * math.cos(yaw) - 0.6 * math.sin(yaw),
+                    0.8 * math.sin(yaw) + 0.6 * math.cos(yaw))
+
+    short = motion_velocity(relative(at(1.0), at(1.1)), 0.1)
+    long = motion_velocity(relative(at(0.9), at(1.2)), 0.3)
+    assert short == pytest.approx(long, abs=1e-9)
+    assert velocity_motion(short, 0.3) == pytest.approx(relative(at(0.9), at(1.2)), abs=1e-9)
+    site = SyntheticSite(drive_pose(1.0))
+    odo = LidarOdometry(OdometryConfig(max_num_threads=1))
+    ref = site.sensor_pose(0.0)
+    for k in [*range(8), 9, 10, 12, 13]:
+        t0 = k * REVOLUTION_S
+        r = odo.register(site.revolution(t0), T0_NS + round(t0 * 1e9))
+        assert r.status == STATUS_OK
+        assert np.linalg.norm(relative(ref, site.sensor_pose(t0))[:3, 3] - r.pose[:3, 3]) < 0.08
+        if k in (9, 12):  # predicted 0.2 m ahead, not one revolution's 0.1 m
+            assert r.correction_m < 0.075
+    assert r.linear_velocity[0] == pytest.approx(1.0, abs=0.3)
