@@ -23,7 +23,14 @@ window:
    the best alternative explanation. MATCHED needs
    ``match_llr`` (default 4.0: 55:1 odds); a held match is kept down to ``keep_llr`` and enjoys a
    ``hold_bonus_llr`` per sample in the assignment, so labels do not flip on noise; below
-   that the track and every other candidate of the beacon are AMBIGUOUS — never a guess.
+   that the track and every other candidate of the beacon are AMBIGUOUS — never a guess;
+5. a new MATCHED also needs the track's predicted RSSI to have moved by ``min_trend_db`` in
+   the window (a level alone fits any track at that distance: an untagged visitor standing
+   where a hidden tag stands would otherwise take its name); a pair whose window once spoke
+   decisively against it stays penalised (``contradiction_memory_s``) after the window has
+   slid past the evidence; and a track born where a matched track just ended inherits the
+   label's prior (``handoff_llr``): the tracker re-acquired the same worker after an
+   occlusion.
 
 Per track the result is MATCHED (worker, confidence = posterior odds of the margin),
 AMBIGUOUS (a beacon could be this track but not decisively), NO_CANDIDATE (no fused beacon
@@ -46,6 +53,7 @@ from ros_cw_safety.config import meta, validate
 from scipy.optimize import linear_sum_assignment
 
 _BIG = 1e12
+_GATED = 10.0  # nats remembered against a pair the gate rejected
 
 
 @dataclass(frozen=True)
@@ -69,7 +77,7 @@ class FusionConfig:
     walking_speed_mps: float = field(default=0.4, metadata=meta(
         'A track this fast is walking: its heading tells whether the body blocks the tag.',
         min=0.05))
-    heading_window_s: float = field(default=1.0, metadata=meta(
+    heading_window_s: float = field(default=2.0, metadata=meta(
         'Span of track positions the walking heading is taken over.', min=0.1, max=10.0))
     bias_prior_db: float = field(default=0.0, metadata=meta(
         'Expected offset of a tag\'s RSSI from the model (calibration), before it is learned.',
@@ -100,9 +108,19 @@ class FusionConfig:
     tagged_track_llr: float = field(default=2.0, metadata=meta(
         'Prior log-odds that a tracked person carries one of the beacons (an untagged '
         'visitor is rarer than a tagged worker).', min=0.0, max=20.0))
+    contradiction_memory_s: float = field(default=60.0, metadata=meta(
+        'A pair whose window once spoke against it decisively (by match_llr or more) stays '
+        'that unlikely, fading with this time constant: the window slides, but a track is '
+        'one person for its whole life (a visitor who walked while a hidden tag stood still '
+        'is not that tag once they stop).',
+        min=0.0))
     decorrelation_s: float = field(default=0.5, metadata=meta(
         'Sightings closer than this are not independent evidence (shadowing lasts).',
         min=0.01, max=10.0))
+    min_trend_db: float = field(default=3.0, metadata=meta(
+        'A new MATCHED needs the track\'s predicted RSSI to have changed by this much over '
+        'the window (walking to or from the antenna): a level alone is no identity, any '
+        'track at that distance shares it (a hand-off needs none).', min=0.0))
     match_llr: float = field(default=4.5, metadata=meta(
         'Log-likelihood margin over the best alternative to declare a new MATCHED.',
         min=0.1))
@@ -116,6 +134,19 @@ class FusionConfig:
         min=0.0))
     lost_track_s: float = field(default=20.0, metadata=meta(
         'How long the lost-track bonus lasts.', min=0.0))
+    handoff_llr: float = field(default=5.0, metadata=meta(
+        'Prior log-odds that a track born where a matched track ended (within '
+        'handoff_radius_m plus handoff_speed_mps times the gap) is the same worker re-acquired '
+        'by the tracker; decays to 0 over lost_track_s of gap (0: no hand-off).', min=0.0))
+    handoff_radius_m: float = field(default=1.5, metadata=meta(
+        'Distance from the end of a matched track within which a new track may be the same '
+        'worker right away.', min=0.0))
+    handoff_speed_mps: float = field(default=1.5, metadata=meta(
+        'Walking speed an occluded worker may have covered distance at since the track ended.',
+        min=0.0))
+    handoff_coast_s: float = field(default=4.0, metadata=meta(
+        'Time before its end that a track may already have been coasting unseen (the '
+        "tracker's occlusion hold): added to the gap of a hand-off.", min=0.0))
     switch_hold_s: float = field(default=5.0, metadata=meta(
         'After a match ends, neither its track nor its beacon is MATCHED to another partner '
         'for this long (a label change always passes through AMBIGUOUS).', min=0.0))
@@ -201,6 +232,9 @@ class PairScore:
     # negative log-likelihood ratio (nats) of "this track is the beacon's worker" against
     # "the worker is not tracked", over the co-observed sightings: < 0 favours the track
     cost: float
+    # spread (dB) of the path loss the track predicts over the window: a flat series has no
+    # pattern to match, only a level that any track at that distance shares
+    trend_db: float = math.inf
 
 
 class _BeaconSeries:
@@ -251,6 +285,13 @@ class IdentityFusion:
         self._released: dict[tuple[str, int], int] = {}  # ended match -> end stamp
         self._score_cache: dict[tuple[str, int], tuple[tuple, PairScore | None]] = {}
         self._lost: dict[str, int] = {}  # beacon -> when its matched track ended
+        self._lost_xy: dict[str, tuple[float, float]] = {}  # ... and where
+        self._ended: dict[int, tuple[float, float]] = {}  # track ended this update -> last xy
+        self._born: dict[int, tuple[int, float, float]] = {}  # track -> first stamp, x, y
+        # (beacon, track) -> prior log-odds that the track is the beacon's worker re-acquired
+        self._handoff: dict[tuple[str, int], float] = {}
+        self._handoff_seen: set[tuple[str, int]] = set()
+        self._contra: dict[tuple[str, int], tuple[float, int]] = {}  # pair -> (cost, stamp)
         self._last_sighting_ns: int | None = None
         # beacon -> (learned bias dB, seconds of confident matching behind it)
         self._bias: dict[str, tuple[float, float]] = {}
@@ -291,6 +332,7 @@ class IdentityFusion:
             s = self._tracks.get(tr.track_id)
             if s is None:
                 s = self._tracks[tr.track_id] = _TrackSeries()
+                self._born[tr.track_id] = (int(stamp_ns), tr.x_m, tr.y_m)
             if s.t and stamp_ns <= s.t[-1]:
                 continue  # repeated or out-of-order revolution
             s.t.append(int(stamp_ns))
@@ -300,9 +342,17 @@ class IdentityFusion:
 
     def _trim(self, stamp_ns: int, live: set[int]) -> None:
         horizon = stamp_ns - int((self.cfg.window_s + 1.0) * 1e9)
+        self._ended = {}
         for tid in list(self._tracks):
             if tid not in live:
-                del self._tracks[tid]
+                s = self._tracks.pop(tid)
+                if s.xy:
+                    self._ended[tid] = s.xy[-1][:2]
+                self._born.pop(tid, None)
+                for k in [k for k in self._handoff if k[1] == tid]:
+                    del self._handoff[k]
+                for k in [k for k in self._contra if k[1] == tid]:
+                    del self._contra[k]
                 for k in [k for k in self._score_cache if k[1] == tid]:
                     del self._score_cache[k]  # the tracker ended it: its history means nothing now
                 continue
@@ -336,11 +386,22 @@ class IdentityFusion:
 
     def expected_loss_db(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray) -> np.ndarray:
         """
-        Path loss + body loss (dB) the track predicts at sighting times ``t``.
+        Path loss + mean body loss (dB) the track predicts at sighting times ``t``.
 
         The tag is worn on the body: when the worker walks away from the machine the body is
         between tag and antenna (``body_loss_db``), walking towards it there is none; standing,
-        the last walking heading is kept, and before any walking half of it is expected.
+        the last walking heading is expected, and before any walking half of it.
+        """
+        loss, blocked, walking = self.channel(tt, xy, t)
+        return loss + self.cfg.body_loss_db * blocked
+
+    def channel(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        (path loss dB, body blocking 0..1, walking mask) the track predicts at times ``t``.
+
+        Walking, the blocking follows from the heading; not walking, it is the last walking
+        value (0.5 before any walking).
         """
         cfg = self.cfg
         tf, ts = tt.astype(float), t.astype(float)
@@ -350,7 +411,7 @@ class IdentityFusion:
         d = np.sqrt((x - ax) ** 2 + (y - ay) ** 2 + dz * dz)
         loss = 10.0 * cfg.path_loss_exponent * np.log10(np.maximum(d, 0.1))
         if cfg.body_loss_db <= 0.0:
-            return loss
+            return loss, np.zeros_like(loss), np.ones(loss.shape, bool)
         h = 0.5 * cfg.heading_window_s * 1e9
         lo, hi = np.maximum(ts - h, tf[0]), np.minimum(ts + h, tf[-1])
         span = np.maximum((hi - lo) * 1e-9, 1e-3)
@@ -368,7 +429,7 @@ class IdentityFusion:
         last = np.maximum.accumulate(np.where(walking, np.arange(ts.size), -1))
         stopped = ~walking & (last >= 0)
         blocked[stopped] = blocked[last[stopped]]
-        return loss + cfg.body_loss_db * blocked
+        return loss, blocked, walking
 
     def score(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
               track: _TrackSeries, prior: tuple[float, float] | None = None
@@ -389,8 +450,8 @@ class IdentityFusion:
         t_ok = t_in[ok]
         if (t_ok[-1] - t_ok[0]) * 1e-9 < cfg.min_overlap_s:
             return None
-        predicted = tx[inside][ok] - self.expected_loss_db(tt, xy, t_ok)
-        r = rss[inside][ok] - predicted
+        loss, blocked, walking = self.channel(tt, xy, t_ok)
+        r0 = rss[inside][ok] - tx[inside][ok] + loss  # residual before body loss
         w = self._weights(t_ok)
         # The track hypothesis: residuals around a tag bias with the learned (or default)
         # prior; the alternative "not tracked": the beacon's own level, constant, anywhere on
@@ -398,10 +459,12 @@ class IdentityFusion:
         mu, learned_s = prior if prior is not None else (cfg.bias_prior_db, 0.0)
         a = min(learned_s / cfg.bias_learning_s, 1.0)
         sigma_b = cfg.bias_sigma_db + a * (cfg.learned_bias_sigma_db - cfg.bias_sigma_db)
-        bias, c_track, mean_loss = self._robust_fit(r, w, mu, sigma_b)
+        bias, c_track, mean_loss = self._robust_fit(r0 + cfg.body_loss_db * blocked, w, mu,
+                                                     sigma_b)
         c_free = self._free_fit(rss[inside][ok] - tx[inside][ok], w, t_ok)
         cost = c_track - c_free - cfg.tagged_track_llr
-        return PairScore(int(r.size), mean_loss, bias, cost)
+        trend = float(np.ptp(loss + cfg.body_loss_db * blocked * walking))
+        return PairScore(int(r0.size), mean_loss, bias, cost, trend)
 
     def _cached_score(self, key: str, tid: int, t: np.ndarray, rss: np.ndarray,
                       tx: np.ndarray, prior: tuple[float, float] | None) -> PairScore | None:
@@ -502,8 +565,12 @@ class IdentityFusion:
                 del self._held[b]
                 if tid not in self._tracks:
                     self._lost[b] = stamp_ns  # the worker left the view or is occluded
+                    if tid in self._ended:
+                        self._lost_xy[b] = self._ended[tid]
         lost_ns = int(cfg.lost_track_s * 1e9)
         self._lost = {b: v for b, v in self._lost.items() if stamp_ns - v < lost_ns}
+        self._lost_xy = {b: v for b, v in self._lost_xy.items() if b in self._lost}
+        self._find_handoffs(stamp_ns)
         cand_tracks = [t.track_id for t in tracks if t.object_class in cfg.candidate_classes]
         nb, nk = len(live_beacons), len(cand_tracks)
         # Costs are nats against "not tracked" (the diagonal block on the right, 0 unless the
@@ -511,22 +578,31 @@ class IdentityFusion:
         cost = np.full((nb, nk + nb), _BIG)
         pair_cost = np.full((nb, nk), _BIG)
         biases = np.zeros((nb, nk))
+        trends = np.zeros((nb, nk))
         for i, key in enumerate(live_beacons):
             t, rss, tx = self._beacon_window(self._beacons[key], stamp_ns)
             lost = self._lost.get(key)
-            cost[i, nk + i] = 0.0 if lost is None else -cfg.lost_track_bonus_llr * (
-                1.0 - (stamp_ns - lost) / max(lost_ns, 1))
+            handing_off = any(self._handoff.get((key, tid), 0.0) > 0.0 for tid in cand_tracks)
+            # The worker of a lost track is most likely still there, unseen -- unless a new
+            # track just appeared where it was lost: then that track is the likelier place.
+            cost[i, nk + i] = 0.0 if lost is None or handing_off else (
+                -cfg.lost_track_bonus_llr * (1.0 - (stamp_ns - lost) / max(lost_ns, 1)))
             prior = self._bias.get(key)
             if prior is not None:  # quantised: scores stay cached while it barely moves
                 prior = (round(prior[0], 1), float(min(round(prior[1]), cfg.bias_learning_s)))
             for j, tid in enumerate(cand_tracks):
                 sc = self._cached_score(key, tid, t, rss, tx, prior)
-                if sc is None or sc.mean_loss > cfg.max_cost:
+                if sc is None:
+                    continue
+                c = self._remember(key, tid, sc.cost if sc.mean_loss <= cfg.max_cost
+                                   else _GATED, stamp_ns)
+                if sc.mean_loss > cfg.max_cost:
                     continue
                 biases[i, j] = sc.bias_db
-                pair_cost[i, j] = sc.cost
-                cost[i, j] = sc.cost - (cfg.hold_bonus_llr if self._held.get(key) == tid
-                                        else 0.0)
+                trends[i, j] = sc.trend_db
+                pair_cost[i, j] = c
+                cost[i, j] = c - (cfg.hold_bonus_llr if self._held.get(key) == tid
+                                        else 0.0) - self._handoff.get((key, tid), 0.0)
         # A track MATCHED to beacon B stays B's while B's own evidence for it holds: another
         # beacon fitting it slightly better (a lost worker's beacon, say) cannot take it.
         col = {tid: j for j, tid in enumerate(cand_tracks)}
@@ -546,7 +622,7 @@ class IdentityFusion:
             matched: dict[str, int] = {}
             ambiguous_beacons: set[int] = set()
             unassigned: list[int] = []
-            for i, j in zip(rows, cols):
+            for i, j in zip(rows, cols, strict=True):
                 key = live_beacons[i]
                 if j >= nk:
                     unassigned.append(i)
@@ -558,7 +634,12 @@ class IdentityFusion:
                 margin = float(forbidden[r2, c2].sum() - best)
                 tid = cand_tracks[j]
                 held = self._held.get(key) == tid
-                switching = not held and (key in blocked_beacons or tid in blocked_tracks)
+                # A hand-off continues the worker's label on the tracker's new track: no
+                # label change, so no switch hold.
+                handoff = (key, tid) in self._handoff
+                switching = not held and not handoff and (
+                    key in blocked_beacons or tid in blocked_tracks
+                    or trends[i, j] < cfg.min_trend_db)
                 if margin >= (cfg.keep_llr if held else cfg.match_llr) and not switching:
                     matched[key] = tid
                     self._lost.pop(key, None)
@@ -587,7 +668,7 @@ class IdentityFusion:
             for b, tid in self._held.items():
                 if matched.get(b) != tid:
                     self._released[(b, tid)] = stamp_ns
-            for b, tid in matched.items():
+            for tid in matched.values():
                 self._silent.pop(tid, None)
             self._held = matched
         else:
@@ -608,6 +689,46 @@ class IdentityFusion:
             st = beacon_status.get(key, contract.IDENTITY_STALE)
             reports.append(BeaconReport(key, st, s.distance_m, s.t[-1], s.worker))
         return FusionResult(stamp_ns, result_tracks, reports)
+
+    def _remember(self, beacon: str, tid: int, cost: float, stamp_ns: int) -> float:
+        """The pair's cost, or the faded worst of its past if that was decisively against it."""
+        tau = self.cfg.contradiction_memory_s
+        if tau <= 0.0:
+            return cost
+        prev = self._contra.get((beacon, tid))
+        past = -math.inf if prev is None else (
+            prev[0] * math.exp(-(stamp_ns - prev[1]) * 1e-9 / tau))
+        if cost > past and cost >= self.cfg.match_llr:
+            self._contra[(beacon, tid)] = (cost, stamp_ns)
+            return cost
+        return max(cost, past)
+
+    def _find_handoffs(self, stamp_ns: int) -> None:
+        """
+        Tracks born where a matched track of a beacon ended: likely that worker re-acquired.
+
+        The tracker holds an occluded track only briefly; when it gives the worker a new id,
+        the label's history should not be thrown away. A new track counts if it was born
+        (at most a second before the old one ended, an id switch) within reach of where the
+        old one ended; its prior decays with the gap.
+        """
+        cfg = self.cfg
+        if cfg.handoff_llr <= 0.0:
+            return
+        lost_ns = max(int(cfg.lost_track_s * 1e9), 1)
+        for b, (lx, ly) in self._lost_xy.items():
+            t_lost = self._lost[b]
+            for tid, (t_born, x, y) in self._born.items():
+                if (b, tid) in self._handoff_seen or t_born < t_lost - 1_000_000_000:
+                    continue
+                self._handoff_seen.add((b, tid))
+                gap_s = max(t_born - t_lost, 0) * 1e-9 + cfg.handoff_coast_s
+                reach = cfg.handoff_radius_m + cfg.handoff_speed_mps * gap_s
+                if math.hypot(x - lx, y - ly) <= reach:
+                    self._handoff[(b, tid)] = cfg.handoff_llr * max(
+                        0.0, 1.0 - (t_born - t_lost) / lost_ns)
+        live = set(self._born)
+        self._handoff_seen = {k for k in self._handoff_seen if k[1] in live}
 
     def _learn_bias(self, beacon: str, bias_db: float, stamp_ns: int) -> None:
         dt = 0.0 if self._last_update_ns is None else max(

@@ -184,7 +184,7 @@ def score(sc: Scenario, trace: Trace, after_s: float = 15.0) -> Score:
     last_label: dict[int, str] = {}
     flips = 0
     untagged_named = 0.0
-    for t, labels in zip(trace.t_s, trace.labels):
+    for t, labels in zip(trace.t_s, trace.labels, strict=True):
         for tid, (status, wid) in labels.items():
             person = trace.truth[tid]
             if wid and person not in tagged:

@@ -23,7 +23,7 @@ def _line(p0, p1, t0, t1):
 
 def _labels_of(trace, person, t_from=0.0, t_to=math.inf):
     tids = {tid for tid, name in trace.truth.items() if name == person}
-    return [lab[tid] for t, lab in zip(trace.t_s, trace.labels)
+    return [lab[tid] for t, lab in zip(trace.t_s, trace.labels, strict=True)
             if t_from <= t < t_to for tid in tids if tid in lab]
 
 
@@ -51,17 +51,15 @@ def test_two_workers_at_the_same_distance_are_ambiguous_until_their_paths_diverg
         early = _labels_of(tr, who, t_to=30.0)
         assert all(st != MATCHED for st, _ in early), f'{who} was guessed before diverging'
         assert sum(st == AMBIGUOUS for st, _ in early[60:]) >= 0.9 * len(early[60:])
-        # After the divergence each is named, and only ever by its own name (the label may
-        # fall back to AMBIGUOUS once both stand still again: open, see the issue notes).
-        late = _labels_of(tr, who, t_from=30.0)
-        assert any(st == MATCHED and wid == who for st, wid in late)
-        assert all(wid in ('', who) for _, wid in late)
+        late = _labels_of(tr, who, t_from=50.0)
+        assert late and all(st == MATCHED and wid == who for st, wid in late)
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'open: 15 s after w1 (static, 6 m) leaves view its beacon fits w2\'s flat track at 13 m '
-    'with a ~4 dB bias better per sample than w2\'s own sparse, shadowed series, and takes '
-    'the label after the 5 s switch hold. Needs a longer-memory bias/track-loss model.'))
+    'open: no wrong label any more (w1\'s beacon never takes w2\'s track), but w1 stands '
+    'still at 6 m and w2 walks 0.15 m/s, so neither track\'s predicted RSSI changes by '
+    'min_trend_db (3 dB) in the window: neither is ever MATCHED, and w1\'s beacon stays '
+    'AMBIGUOUS (it fits w2\'s track) instead of NO_CANDIDATE after w1 leaves view.'))
 def test_worker_walking_out_of_view_leaves_a_beacon_without_track_and_no_wrong_label() -> None:
     a = syn.Person('w1', _line((6.0, 2.0), (6.0, 2.0), 0.0, 1.0), 1, visible=lambda t: t < 30.0)
     b = syn.Person('w2', _line((-15.0, 3.0), (-12.0, -6.0), 0.0, 60.0), 2)
@@ -69,7 +67,8 @@ def test_worker_walking_out_of_view_leaves_a_beacon_without_track_and_no_wrong_l
     tr = syn.run(sc, seed=3)
     assert any(st == MATCHED and wid == 'w1' for st, wid in _labels_of(tr, 'w1'))
     w1_beacon = syn.beacon_of(a)
-    after = [(lab, bec) for t, lab, bec in zip(tr.t_s, tr.labels, tr.beacons) if t > 32.0]
+    after = [(lab, bec) for t, lab, bec in zip(tr.t_s, tr.labels, tr.beacons, strict=True)
+             if t > 32.0]
     assert all(w1_beacon in bec for _, bec in after), 'w1 beacon not reported without track'
     assert all(bec[w1_beacon] == contract.IDENTITY_NO_CANDIDATE for _, bec in after[20:])
     assert all(wid != 'w1' for lab, _ in after for _, wid in lab.values())
