@@ -59,10 +59,11 @@ class TrackerConfig:
         'worker) where that worker could have walked to takes the '
         'id back (a worker behind a truck for 20 s keeps one identity); 0 disables, s.',
         min=0.0, max=600.0))
-    reid_probation_s: float = field(default=2.0, metadata=meta(
+    reid_probation_s: float = field(default=5.0, metadata=meta(
         'A re-identified track whose class vote leaves worker this soon after it took a lost '
-        'worker\'s id gives the id back (a machine part briefly labelled worker must not keep '
-        'the id of the worker it stole it from), s.', min=0.0, max=60.0))
+        'worker\'s id gives the id back (a machine part labelled worker for a while must not '
+        'keep the id of the worker it stole it from: 3.1 s in a fixed_site graph run), s.',
+        min=0.0, max=60.0))
     reid_speed_mps: float = field(default=0.5, metadata=meta(
         'Mean speed bounding how far a lost worker can have gone (conservative: a ghost track '
         'near the machine must not take a worker\'s id), m/s.', min=0.1))
