@@ -54,7 +54,7 @@ class OdometryConfig:
     max_correction_deg: float = field(default=15.0, metadata=meta(
         'Rotation limit of the same check, deg.', min=0.01, max=180.0))
     degeneracy_check: bool = field(default=True, metadata=meta(
-        'Estimate point-to-plane observability of each revolution (costs ~1-2 ms).'))
+        'Estimate point-to-plane observability of each revolution (costs ~0.5-1 ms).'))
     degenerate_eigen_ratio: float = field(default=0.01, metadata=meta(
         'A revolution whose weakest normalised translation or rotation constraint is below '
         'this is flagged degenerate.', min=0.0, max=0.34))

@@ -55,6 +55,7 @@ STATUS_RESTARTED = 'restarted'  # time went backwards (a replay restarted): odom
 # zero span aborts inside Sophus.
 _MIN_DESKEW_SPAN_S = 1e-4
 _NORMAL_NEIGHBOURS = 8
+_DEGENERACY_SAMPLES = 256
 
 
 @dataclass(frozen=True)
@@ -159,25 +160,33 @@ def velocity_motion(velocity: np.ndarray, duration_s: float) -> np.ndarray:
     return out
 
 
-def constraint_eigenvalues(points: np.ndarray) -> tuple[float, float]:
+def constraint_eigenvalues(points: np.ndarray,
+                           max_samples: int = _DEGENERACY_SAMPLES) -> tuple[float, float]:
     """
     Normalised smallest eigenvalues of the point-to-plane information in translation and rotation.
 
     ``points`` (N, 3), sensor frame. Normals by PCA over the nearest neighbours; translation:
     eig(mean n n^T) (sums to 1: 1/3 each in a room, 0 along a corridor or over bare ground);
     rotation: eig(mean (p x n)(p x n)^T) / mean |p|^2 (0 about the axis nothing constrains).
+    The means are over at most ``max_samples`` evenly strided points (normals from all).
     """
     n = len(points)
     if n < _NORMAL_NEIGHBOURS + 1:
         return 0.0, 0.0
-    _, idx = cKDTree(points).query(points, k=_NORMAL_NEIGHBOURS)
-    nb = points[idx] - points[idx].mean(axis=1, keepdims=True)
-    cov = np.einsum('nki,nkj->nij', nb, nb)
+    # Means over a stride of the points: the KD-tree queries and the 3x3 eigen-decompositions
+    # are most of the check's cost, and a few hundred samples give the same flag.
+    query = points[::max(1, -(-n // max_samples))]
+    _, idx = cKDTree(points).query(query, k=_NORMAL_NEIGHBOURS)
+    nbh = points[idx]
+    mean = nbh.mean(axis=1)
+    cov = np.matmul(nbh.transpose(0, 2, 1), nbh) - _NORMAL_NEIGHBOURS * mean[:, :, None] \
+        * mean[:, None, :]
     _, vecs = np.linalg.eigh(cov)
     normals = vecs[:, :, 0]
-    ht = np.einsum('ni,nj->ij', normals, normals) / n
-    pn = np.cross(points, normals)
-    hr = np.einsum('ni,nj->ij', pn, pn) / n / max(float(np.mean(np.sum(points**2, axis=1))), 1e-9)
+    m = len(query)
+    ht = normals.T @ normals / m
+    pn = np.cross(query, normals)
+    hr = pn.T @ pn / m / max(float(np.mean(np.sum(query**2, axis=1))), 1e-9)
     return float(np.linalg.eigvalsh(ht)[0]), float(np.linalg.eigvalsh(hr)[0])
 
 

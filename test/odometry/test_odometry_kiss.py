@@ -106,6 +106,19 @@ def test_bare_ground_is_flagged_degenerate() -> None:
     assert r.degenerate and r.weakest_constraint < 0.01 and r.status == STATUS_DEGENERATE
 
 
+def test_the_sampled_observability_matches_the_full_one() -> None:
+    from kiss_icp.voxelization import voxel_down_sample
+    from ros_cw_safety.odometry.odometry import constraint_eigenvalues
+
+    pts = SyntheticSite(lambda t: pose()).revolution(0.0)
+    xyz = voxel_down_sample(np.stack([pts['x'], pts['y'], pts['z']], 1).astype(float), 0.5)
+    assert len(xyz) > 1000
+    full = constraint_eigenvalues(xyz, max_samples=len(xyz))
+    sampled = constraint_eigenvalues(xyz)
+    assert sampled == pytest.approx(full, rel=0.15)  # measured 5-8 % apart
+    assert min(full) > 0.01  # the synthetic site constrains every direction
+
+
 def test_excluded_movers_leave_the_registration_input() -> None:
     site = SyntheticSite(lambda t: pose())
     pts = site.revolution(0.0)
