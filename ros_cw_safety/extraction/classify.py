@@ -17,6 +17,7 @@ import numpy as np
 from ros_cw_safety import contract
 from ros_cw_safety.extraction.clustering import Clusters
 from ros_cw_safety.extraction.config import ClassifyConfig, MachineConfig
+from ros_cw_safety.extraction.range_image import LAYERS, RangeImage
 
 _PERSON_WIDTH_M = 0.45
 _PERSON_HEIGHT_M = 1.7
@@ -24,6 +25,24 @@ _ELEVATIONS_RAD = np.radians(np.arange(-15.0, 16.0, 2.0))
 # Above this height only a person's head (and a raised arm) is left to see, no wider than this.
 _HEAD_ONLY_BOTTOM_M = 1.6
 _HEAD_MAX_SIDE_M = 0.45
+# Above the shoulders a lone head is narrower than a person's body (the helmet, 0.22 m; the
+# ring across its crown shorter still), but never as thin as a post.
+_HEAD_BOTTOM_M = 1.45
+_HEAD_MIN_WIDTH_M = 0.07
+_HEAD_MIN_RING_WIDTH_M = 0.06
+# A return this much nearer than a candidate, in its columns, hides that ring from it.
+_OCCLUDER_MARGIN_M = 0.6
+# The machine's own body round a scanner on it (cab roof, deck, counterweight: the backhoe's
+# tail is 3.3 m behind the sensor). Only it counts as hiding a person's legs: a piece of a
+# truck seen past the arm is not a person's head (fixed_site: truck pieces 12-13 m away in
+# gaps of the machine at 4-5 m).
+OWN_BODY_M = 4.0
+# Rings looking down at least 3 degrees: no return there means something inside the sensor's
+# minimum range (the machine itself) took the beam; level rings may simply see nothing.
+_DOWNWARD = _ELEVATIONS_RAD <= np.radians(-3.0)
+# What is left of a person above an occluder is at least a crouching one's shoulders (a cone
+# seen over the deck is lower).
+_OCCLUDED_MIN_HEIGHT_M = 0.8
 
 
 def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
@@ -76,8 +95,11 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     rel = az - cen_az[lab[order]]
     rel -= (rel > np.pi) * (2 * np.pi)
     rel += (rel < -np.pi) * (2 * np.pi)
-    span = np.zeros(k)
-    span[nonempty] = np.maximum.reduceat(rel, st) - np.minimum.reduceat(rel, st)
+    rel_lo = np.zeros(k)
+    rel_hi = np.zeros(k)
+    rel_lo[nonempty] = np.minimum.reduceat(rel, st)
+    rel_hi[nonempty] = np.maximum.reduceat(rel, st)
+    span = rel_hi - rel_lo
     cen_r = np.hypot(cen[:, 0], cen[:, 1])
     width = (span + column_rad) * cen_r
     # Per (cluster, ring): extent across the line of sight; per cluster the median of those.
@@ -114,7 +136,8 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     out['volume_m3'] = vox[sel] * voxel_size_m ** 3
     out['n_points'] = cnt[sel]
     return out, sel, {'bottom_m': bottom[sel], 'width_m': width[sel], 'rings': n_rings[sel],
-                      'ring_width_m': ring_width[sel]}
+                      'ring_width_m': ring_width[sel], 'azimuth_lo_rad': cen_az[sel] + rel_lo[sel],
+                      'azimuth_hi_rad': cen_az[sel] + rel_hi[sel]}
 
 
 class GroundLookup:
@@ -163,6 +186,41 @@ def lowest_beam_height(range_m: np.ndarray, sensor_height_m: np.ndarray | float)
     return np.maximum(sensor_height_m + r * np.tan(_ELEVATIONS_RAD[0]), 0.0)
 
 
+def occluded_rows(ri: RangeImage, cands: np.ndarray, extras: dict[str, np.ndarray],
+                  which: np.ndarray, own_body_m: float = OWN_BODY_M,
+                  margin_m: float = _OCCLUDER_MARGIN_M, samples: int = 8) -> np.ndarray:
+    """
+    Rings (K, 16) bool that cannot see the candidate: the machine it is on hides it.
+
+    For the candidates flagged in ``which`` (K,), ``samples`` columns across each one's azimuth
+    span: a ring is hidden where most of them hold a return within ``own_body_m`` of the
+    sensor and ``margin_m`` nearer than the candidate (the machine's deck, cab roof,
+    counterweight), or, on a downward-looking ring, no return at all (the machine's body
+    inside the sensor's minimum range).
+    """
+    k = cands.size
+    out = np.zeros((k, LAYERS), dtype=bool)
+    idx = np.flatnonzero(which)
+    if idx.size == 0:
+        return out
+    lo = extras['azimuth_lo_rad'][idx]
+    hi = extras['azimuth_hi_rad'][idx]
+    az = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, samples)[None, :]
+    az = np.remainder(az + np.pi, 2 * np.pi) - np.pi
+    w = ri.width
+    # The range image's own binning (truncation towards zero, negative bins wrapped).
+    col = (az * (w / (2.0 * np.pi))).astype(np.int64)
+    col = np.clip(col + (col < 0) * w, 0, w - 1)
+    pix = ri.index[:, col]  # (16, K', samples)
+    have = pix >= 0
+    r = ri.range_xy_m[np.maximum(pix, 0)]
+    reach = np.minimum(cands['range_m'][idx] - margin_m, own_body_m)
+    near = have & (r < reach[None, :, None])
+    empty = ~have & _DOWNWARD[:, None, None]
+    out[idx] = (np.count_nonzero(near | empty, axis=2) * 2 > samples).T
+    return out
+
+
 def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConfig,
              machine: MachineConfig, azimuth_resolution_deg: float,
              sensor_height_m: float, front_rows: tuple[int, int] | None = None) -> None:
@@ -183,24 +241,47 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # The sensor's height over the candidate's own ground (a pit, a slope) sets what of a
     # person it can see: near the machine the lowest laser passes over the legs.
     hs = np.maximum(-cands['ground_z'].astype(np.float64), 0.1)
+    bottom = extras['bottom_m']
+    # Each laser's height above the candidate's ground at its range, and the lasers hidden
+    # from it by something nearer (extras['occluded_rows'], from occluded_rows; none given:
+    # nothing hidden).
+    beam_z = hs[:, None] + rng[:, None] * np.tan(_ELEVATIONS_RAD)[None, :]
+    hidden = extras.get('occluded_rows')
+    if hidden is None:
+        hidden = np.zeros(beam_z.shape, dtype=bool)
+    above = beam_z >= 0.0
+    # Lasers passing between the ground and the candidate's lowest point that see the ground
+    # behind it: under a person they would hit his legs (a rope, a boom, an edge floats).
+    under = above & (beam_z < (bottom - 0.1)[:, None])
+    free_below = np.count_nonzero(under & ~hidden, axis=1)
     # Density against a person as tall as the candidate (a crouching one near the sensor
-    # spans a third of the lasers a standing one does).
-    dense = cands['n_points'] >= cfg.worker_min_density * expected_person_points(
-        rng, azimuth_resolution_deg, hs, np.clip(h, cfg.worker_min_height_m, _PERSON_HEIGHT_M))
+    # spans a third of the lasers a standing one does), on the lasers not hidden from it.
+    tall = np.clip(h, cfg.worker_min_height_m, _PERSON_HEIGHT_M)
+    seen_rings = np.count_nonzero(above & (beam_z <= tall[:, None]) & ~hidden, axis=1)
+    cols = _PERSON_WIDTH_M / (np.maximum(rng, 0.5) * np.radians(azimuth_resolution_deg))
+    dense = cands['n_points'] >= cfg.worker_min_density * cols * np.maximum(seen_rings, 1)
+    # What shows of a person whose legs a nearer object hides (the machine's deck and cab
+    # roof behind a scanner on it, a truck), or who is lower than the lowest laser passes
+    # over them (crouching near a high mount): no laser under it sees the ground.
+    upper_part = (free_below == 0) & (h >= _OCCLUDED_MIN_HEIGHT_M)
     # Lowest point: near the ground, or near the lowest laser where that passes above it.
-    bottom_ok = extras['bottom_m'] <= np.maximum(cfg.worker_max_bottom_m,
-                                                 lowest_beam_height(rng, hs) + 0.3)
+    bottom_ok = (bottom <= np.maximum(cfg.worker_max_bottom_m,
+                                      lowest_beam_height(rng, hs) + 0.3)) | upper_part
     # Where the lowest laser passes over a person's shoulders (close to a high mount) only his
     # head shows, and a raised arm: a patch that size, not a beam's top seen along its length.
-    head_only = extras['bottom_m'] > _HEAD_ONLY_BOTTOM_M
+    head_only = bottom > _HEAD_ONLY_BOTTOM_M
     head_ok = ~head_only | (long_side <= _HEAD_MAX_SIDE_M)
+    wide = ((extras['width_m'] >= cfg.worker_min_width_m)
+            & (extras['ring_width_m'] >= cfg.worker_min_ring_width_m))
+    head = ((bottom > _HEAD_BOTTOM_M) & (long_side <= _HEAD_MAX_SIDE_M)
+            & (extras['width_m'] >= _HEAD_MIN_WIDTH_M)
+            & (extras['ring_width_m'] >= _HEAD_MIN_RING_WIDTH_M))
     # A person hit by several lasers shows on more than one of them (a lone ring segment at
-    # head height in the open is a rope, a truck's edge or a roof line).
-    rings_ok = (extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4)
+    # head height in the open is a rope, a truck's edge or a roof line), unless the lasers
+    # under the one that hits him are hidden or pass under the ground.
+    rings_ok = (extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4) | upper_part
     worker = ((h >= cfg.worker_min_height_m) & (h <= cfg.worker_max_height_m)
-              & (long_side <= cfg.worker_max_footprint_m)
-              & (extras['width_m'] >= cfg.worker_min_width_m)
-              & (extras['ring_width_m'] >= cfg.worker_min_ring_width_m)
+              & (long_side <= cfg.worker_max_footprint_m) & (wide | head)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
               & bottom_ok & head_ok & rings_ok & dense)
     vehicle = (long_side >= cfg.vehicle_min_length_m) & (h >= cfg.vehicle_min_height_m)

@@ -189,3 +189,46 @@ def test_close_to_a_high_mount_a_beam_top_is_not_a_worker_but_a_tall_persons_hea
         near = [np.hypot(c['x'] - b.x, c['y'] - b.y).argmin() for b in (beam, tall)]
         assert c['object_class'][near[0]] != contract.CLASS_WORKER
         assert c['object_class'][near[1]] == contract.CLASS_WORKER
+
+
+def _machine_mount(on_machine: bool = True) -> ExtractionConfig:
+    return ExtractionConfig(ground=GroundConfig(sensor_height_m=2.75),
+                            machine=MachineConfig(on_machine=on_machine, arm_azimuth_deg=0.0,
+                                                  arm_half_width_deg=30.0))
+
+
+def _class_near(boxes: list[Box], at: Box, cfg: ExtractionConfig, revs: int = 3) -> list[int]:
+    ex = Extractor(cfg)
+    out = []
+    for i in range(revs):
+        pts, _ = revolution(Scene(sensor_height_m=2.75, boxes=boxes), seed=i)
+        c = ex.process(pts, i * 100_000_000).candidates
+        d = np.hypot(c['x'] - at.x, c['y'] - at.y)
+        out.append(int(c['object_class'][d.argmin()]) if d.size and d.min() < 0.6 else -1)
+    return out
+
+
+def test_a_person_whose_legs_the_machines_own_deck_hides_is_a_worker() -> None:
+    # The deck behind a scanner on the machine (top 0.25 m under it, 0.7-1.3 m back) takes the
+    # three lowest lasers: of a person 7 m behind only the head shows, on one ring.
+    deck = Box(-1.0, 0.0, 0.6, 3.0, 0.9, z0=1.6, kind='deck')
+    person = worker(-7.0, 0.0)
+    W = contract.CLASS_WORKER
+    assert _class_near([deck, person], person, _machine_mount()) == [W] * 3
+    # The same head-high patch with the ground in view under it floats: a rope, an edge.
+    patch = Box(-7.0, 0.0, 0.3, 0.3, 0.15, z0=1.55, kind='patch')
+    assert W not in _class_near([patch], patch, _machine_mount())
+    # From a fixed scanner a near object is no part of the mount: a piece seen past it (a truck
+    # past the arm) keeps the open-ground rule.
+    assert W not in _class_near([deck, person], person, _machine_mount(on_machine=False))
+
+
+def test_a_crouching_person_under_only_the_lowest_laser_is_a_worker_a_floating_slab_not() -> None:
+    # From 2.75 m the lowest laser is 0.82 m up 7.2 m away, the next 1.09 m: a crouching
+    # person shows on the lowest alone.
+    low = worker(0.0, 7.2, crouch=True)
+    W = contract.CLASS_WORKER
+    assert _class_near([low], low, _machine_mount()) == [W] * 3
+    # A slab as high 11 m away, where the lasers under it see the ground, is not a person.
+    slab = Box(0.0, 11.0, 0.4, 0.4, 0.15, z0=0.85, kind='slab')
+    assert W not in _class_near([slab], slab, _machine_mount())
