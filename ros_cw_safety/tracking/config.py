@@ -64,11 +64,16 @@ class TrackerConfig:
         'worker\'s id gives the id back (a machine part labelled worker for a while must not '
         'keep the id of the worker it stole it from: 3.1 s in a fixed_site graph run), s.',
         min=0.0, max=60.0))
-    reid_speed_mps: float = field(default=0.5, metadata=meta(
-        'Mean speed bounding how far a lost worker can have gone (conservative: a ghost track '
-        'near the machine must not take a worker\'s id), m/s.', min=0.1))
+    reid_speed_mps: float = field(default=1.0, metadata=meta(
+        'Walking speed bounding how far a lost worker can have gone, m/s (0.5 missed a worker '
+        'who turned the corner behind the truck: 3.3 m in 3.8 s in a fixed_site graph run).',
+        min=0.1))
     reid_slack_m: float = field(default=1.0, metadata=meta(
         'Distance added to the walking bound of the re-identification, m.', min=0.0))
+    reid_max_m: float = field(default=8.0, metadata=meta(
+        'Farthest a re-identified track may be from where the lost worker was last seen, '
+        'however long ago (a part near the machine labelled worker must not take the id of a '
+        'worker hidden across the site), m.', min=0.0))
     max_coast_std_m: float = field(default=5.0, metadata=meta(
         'A coasting track whose position std exceeds this is deleted early, m.', min=0.1))
     coast_velocity_decay_per_s: float = field(default=0.3, metadata=meta(

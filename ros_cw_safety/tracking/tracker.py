@@ -464,7 +464,8 @@ class Tracker:
         for k, lost in enumerate(self._lost):
             gap_s = (stamp_ns - lost['last_seen_ns']) * 1e-9
             d = float(np.hypot(*(st['last_xy'][i] - lost['last_xy'])))
-            if d <= c.reid_speed_mps * gap_s + c.reid_slack_m and d < best_d:
+            reach = min(c.reid_speed_mps * gap_s + c.reid_slack_m, c.reid_max_m)
+            if d <= reach and d < best_d:
                 best, best_d = k, d
         if best is None:
             return

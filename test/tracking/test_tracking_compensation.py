@@ -126,3 +126,14 @@ def test_a_track_that_turns_worker_after_confirmation_is_reidentified() -> None:
     for k in range(66, 80):
         (t,) = tracker.update(candidates([(5.5, 0.5, 1.7)]), stamp(k), np.eye(4))
     assert t.object_class == 'worker' and t.id == first.id
+
+
+def test_reidentification_reach_grows_with_the_gap_up_to_a_limit() -> None:
+    # Hidden 20 s: walking could have taken the worker 21 m away, but only 8 m is looked at.
+    for far, same in (((15.0, 0.0), False), ((11.0, 3.0), True)):
+        tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0, reid_speed_mps=1.0,
+                                        reid_max_m=8.0))
+        (first,) = _walk(tracker, (5.0, 0.0), 0, 10)
+        _hide(tracker, 10, 200)
+        (back,) = _walk(tracker, far, 210, 5)
+        assert (back.id == first.id) == same
