@@ -30,13 +30,15 @@ _HEAD_MAX_SIDE_M = 0.45
 _HEAD_BOTTOM_M = 1.45
 _HEAD_MIN_WIDTH_M = 0.07
 _HEAD_MIN_RING_WIDTH_M = 0.06
+# Rope posts and barrier poles are lower than this (the simulator's: 1 m).
+_TALLER_THAN_POSTS_M = 1.3
 # A return this much nearer than a candidate, in its columns, hides that ring from it.
 _OCCLUDER_MARGIN_M = 0.6
-# The machine's own body round a scanner on it (cab roof, deck, counterweight: the backhoe's
-# tail is 3.3 m behind the sensor). Only it counts as hiding a person's legs: a piece of a
-# truck seen past the arm is not a person's head (fixed_site: truck pieces 12-13 m away in
-# gaps of the machine at 4-5 m).
-OWN_BODY_M = 4.0
+# The machine's own body round a scanner on it (the cab roof and deck under a roof mount,
+# 0.8-1 m off). Only it counts as hiding a person's legs: not a piece of a truck seen past
+# the arm (fixed_site: truck pieces 12-13 m away in gaps of the machine at 4-5 m), nor the
+# truck's top seen over its near side (backhoe_swing: the truck 2 m off at the dump).
+OWN_BODY_M = 1.5
 # Rings looking down at least 3 degrees: no return there means something inside the sensor's
 # minimum range (the machine itself) took the beam; level rings may simply see nothing.
 _DOWNWARD = _ELEVATIONS_RAD <= np.radians(-3.0)
@@ -58,7 +60,10 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     Returns (table, cluster of each row, extras: ``bottom_m`` lowest point above ground,
     ``width_m`` extent across the line of sight, ``rings`` rings that hit it, ``ring_width_m``
     median over those rings of each ring's extent across the line of sight (a post with a
-    rope tied to it is one wide ring over narrow ones; a person is wide on every ring)).
+    rope tied to it is one wide ring over narrow ones; a person is wide on every ring) and
+    ``ring_width_hi_m`` the upper median (of two rings the wider: a person's torso under his
+    head), ``azimuth_lo_rad`` and ``azimuth_hi_rad`` the azimuths of its edges (for
+    :func:`occluded_rows`).
     ``ring`` (N,) the points' rings; ``column_rad`` the azimuth of one range-image column
     (added to the spans: n points in a row cover n columns, not n - 1).
     """
@@ -112,12 +117,16 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
         n_rings = np.bincount(gcl, minlength=k)
         o3 = np.lexsort((gext, gcl))
         first = np.concatenate([[0], np.cumsum(n_rings)[:-1]])
-        ring_width = np.where(n_rings > 0,
-                              gext[o3][np.minimum(first + (n_rings - 1) // 2,
-                                                  max(gext.size - 1, 0))], 0.0)
+        sorted_ext = gext[o3]
+        top_i = max(gext.size - 1, 0)
+        ring_width = np.where(n_rings > 0, sorted_ext[np.minimum(first + (n_rings - 1) // 2,
+                                                                 top_i)], 0.0)
+        ring_width_hi = np.where(n_rings > 0, sorted_ext[np.minimum(first + n_rings // 2,
+                                                                    top_i)], 0.0)
     else:
         n_rings = np.zeros(k, np.int64)
         ring_width = np.zeros(k)
+        ring_width_hi = np.zeros(k)
     sel = np.flatnonzero(keep & nonempty)
     rng = np.hypot(cen[sel, 0], cen[sel, 1])
     sel = sel[np.argsort(rng, kind='stable')]
@@ -136,7 +145,8 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     out['volume_m3'] = vox[sel] * voxel_size_m ** 3
     out['n_points'] = cnt[sel]
     return out, sel, {'bottom_m': bottom[sel], 'width_m': width[sel], 'rings': n_rings[sel],
-                      'ring_width_m': ring_width[sel], 'azimuth_lo_rad': cen_az[sel] + rel_lo[sel],
+                      'ring_width_m': ring_width[sel], 'ring_width_hi_m': ring_width_hi[sel],
+                      'azimuth_lo_rad': cen_az[sel] + rel_lo[sel],
                       'azimuth_hi_rad': cen_az[sel] + rel_hi[sel]}
 
 
@@ -188,21 +198,24 @@ def lowest_beam_height(range_m: np.ndarray, sensor_height_m: np.ndarray | float)
 
 def occluded_rows(ri: RangeImage, cands: np.ndarray, extras: dict[str, np.ndarray],
                   which: np.ndarray, own_body_m: float = OWN_BODY_M,
-                  margin_m: float = _OCCLUDER_MARGIN_M, samples: int = 8) -> np.ndarray:
+                  margin_m: float = _OCCLUDER_MARGIN_M,
+                  samples: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """
-    Rings (K, 16) bool that cannot see the candidate: the machine it is on hides it.
+    Rings (K, 16) bool in front of the candidates: (hidden by the machine, anything nearer).
 
     For the candidates flagged in ``which`` (K,), ``samples`` columns across each one's azimuth
-    span: a ring is hidden where most of them hold a return within ``own_body_m`` of the
-    sensor and ``margin_m`` nearer than the candidate (the machine's deck, cab roof,
-    counterweight), or, on a downward-looking ring, no return at all (the machine's body
-    inside the sensor's minimum range).
+    span: a ring is in front where most of them hold a return ``margin_m`` nearer than the
+    candidate; it is hidden by the machine a scanner on it stands on where that return is also
+    within ``own_body_m`` of the sensor (cab roof, deck), or, on a downward-looking ring, there
+    is no return at all (the machine's body inside the sensor's minimum range). With
+    ``own_body_m`` 0 (a fixed scanner) nothing is hidden by the machine.
     """
     k = cands.size
-    out = np.zeros((k, LAYERS), dtype=bool)
+    hidden = np.zeros((k, LAYERS), dtype=bool)
+    front = np.zeros((k, LAYERS), dtype=bool)
     idx = np.flatnonzero(which)
     if idx.size == 0:
-        return out
+        return hidden, front
     lo = extras['azimuth_lo_rad'][idx]
     hi = extras['azimuth_hi_rad'][idx]
     az = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, samples)[None, :]
@@ -214,11 +227,12 @@ def occluded_rows(ri: RangeImage, cands: np.ndarray, extras: dict[str, np.ndarra
     pix = ri.index[:, col]  # (16, K', samples)
     have = pix >= 0
     r = ri.range_xy_m[np.maximum(pix, 0)]
-    reach = np.minimum(cands['range_m'][idx] - margin_m, own_body_m)
-    near = have & (r < reach[None, :, None])
-    empty = ~have & _DOWNWARD[:, None, None]
-    out[idx] = (np.count_nonzero(near | empty, axis=2) * 2 > samples).T
-    return out
+    near = have & (r < (cands['range_m'][idx] - margin_m)[None, :, None])
+    front[idx] = (np.count_nonzero(near, axis=2) * 2 > samples).T
+    if own_body_m > 0.0:
+        own = (near & (r < own_body_m)) | (~have & _DOWNWARD[:, None, None])
+        hidden[idx] = (np.count_nonzero(own, axis=2) * 2 > samples).T
+    return hidden, front
 
 
 def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConfig,
@@ -242,13 +256,16 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # person it can see: near the machine the lowest laser passes over the legs.
     hs = np.maximum(-cands['ground_z'].astype(np.float64), 0.1)
     bottom = extras['bottom_m']
-    # Each laser's height above the candidate's ground at its range, and the lasers hidden
-    # from it by something nearer (extras['occluded_rows'], from occluded_rows; none given:
-    # nothing hidden).
+    # Each laser's height above the candidate's ground at its range, the lasers the machine
+    # under the scanner hides from it and those anything nearer hides (extras['hidden_rows'],
+    # extras['front_rows'], from occluded_rows; none given: nothing hidden).
     beam_z = hs[:, None] + rng[:, None] * np.tan(_ELEVATIONS_RAD)[None, :]
-    hidden = extras.get('occluded_rows')
+    hidden = extras.get('hidden_rows')
     if hidden is None:
         hidden = np.zeros(beam_z.shape, dtype=bool)
+    in_front = extras.get('front_rows')
+    if in_front is None:
+        in_front = np.zeros(beam_z.shape, dtype=bool)
     above = beam_z >= 0.0
     # Lasers passing between the ground and the candidate's lowest point that see the ground
     # behind it: under a person they would hit his legs (a rope, a boom, an edge floats).
@@ -271,9 +288,21 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # head shows, and a raised arm: a patch that size, not a beam's top seen along its length.
     head_only = bottom > _HEAD_ONLY_BOTTOM_M
     head_ok = ~head_only | (long_side <= _HEAD_MAX_SIDE_M)
+    # The top of what it belongs to: the laser over it is not cut off by something nearer (a
+    # truck's top seen under a nearer part of it is no head).
+    over = np.argmax(beam_z > (h + 0.05)[:, None], axis=1)
+    capped = in_front[np.arange(h.size), over] & (beam_z[np.arange(h.size), over] > h + 0.05)
+    # On each ring: a rope post is one wide ring (the rope) over narrow ones; a person as tall
+    # as a rope post is never, but a taller one's top ring crosses only his head, half his
+    # width (of two rings, one is his head).
+    # Seen whole: nothing nearer crosses it either (a truck's side seen past the arm is cut).
+    crossed = np.any(in_front & (beam_z >= bottom[:, None]) & (beam_z <= h[:, None]), axis=1)
+    ring_width = np.where((h >= _TALLER_THAN_POSTS_M) & ~capped & ~crossed,
+                          extras.get('ring_width_hi_m', extras['ring_width_m']),
+                          extras['ring_width_m'])
     wide = ((extras['width_m'] >= cfg.worker_min_width_m)
-            & (extras['ring_width_m'] >= cfg.worker_min_ring_width_m))
-    head = ((bottom > _HEAD_BOTTOM_M) & (long_side <= _HEAD_MAX_SIDE_M)
+            & (ring_width >= cfg.worker_min_ring_width_m))
+    head = ((bottom > _HEAD_BOTTOM_M) & (long_side <= _HEAD_MAX_SIDE_M) & ~capped
             & (extras['width_m'] >= _HEAD_MIN_WIDTH_M)
             & (extras['ring_width_m'] >= _HEAD_MIN_RING_WIDTH_M))
     # A person hit by several lasers shows on more than one of them (a lone ring segment at

@@ -21,7 +21,13 @@ import numpy as np
 from ros_cw_safety import contract
 from ros_cw_safety import points as P
 from ros_cw_safety.extraction.background import StaticMap, transform
-from ros_cw_safety.extraction.classify import GroundLookup, candidates, classify, occluded_rows
+from ros_cw_safety.extraction.classify import (
+    OWN_BODY_M,
+    GroundLookup,
+    candidates,
+    classify,
+    occluded_rows,
+)
 from ros_cw_safety.extraction.clustering import append_front, cluster, front_split
 from ros_cw_safety.extraction.config import ExtractionConfig
 from ros_cw_safety.extraction.ground import GroundEstimator, GroundResult
@@ -131,12 +137,12 @@ class Extractor:
                                         ccfg.voxel_size_m, points['ring'],
                                         np.radians(cfg.range_image.azimuth_resolution_deg))
         self._rings = extras['rings']
-        if mcfg.on_machine:
-            # The machine under the scanner hides the legs of a person behind it; asked only
-            # for the candidates small enough to be one.
-            foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
-            extras['occluded_rows'] = occluded_rows(
-                ri, cands, extras, foot <= cfg.classify.worker_max_footprint_m)
+        # What is in front of the candidates small enough to be a person (on a scanner on the
+        # machine, what of it hides the legs of a person behind it).
+        foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
+        extras['hidden_rows'], extras['front_rows'] = occluded_rows(
+            ri, cands, extras, foot <= cfg.classify.worker_max_footprint_m,
+            OWN_BODY_M if mcfg.on_machine else 0.0)
         front_rows = None
         if front is not None:
             rows = np.full(cl.n_clusters, -1, dtype=np.int64)
