@@ -64,10 +64,10 @@ class TrackerConfig:
         'worker\'s id gives the id back (a machine part labelled worker for a while must not '
         'keep the id of the worker it stole it from: 3.1 s in a fixed_site graph run), s.',
         min=0.0, max=60.0))
-    reid_speed_mps: float = field(default=1.0, metadata=meta(
+    reid_speed_mps: float = field(default=1.5, metadata=meta(
         'Walking speed bounding how far a lost worker can have gone, m/s (0.5 missed a worker '
-        'who turned the corner behind the truck: 3.3 m in 3.8 s in a fixed_site graph run).',
-        min=0.1))
+        'who turned the corner behind the truck, 3.3 m in 3.8 s in a fixed_site graph run, and '
+        '1.0 one behind the counterweight, 5.4 m in 4.5 s on backhoe_swing).', min=0.1))
     reid_slack_m: float = field(default=1.0, metadata=meta(
         'Distance added to the walking bound of the re-identification, m.', min=0.0))
     reid_max_m: float = field(default=8.0, metadata=meta(
