@@ -97,8 +97,13 @@ class OdometryConfig:
         'Remove tracked movers (workers, bucket, vehicles) from the registration input; off: '
         'KISS-ICP\'s adaptive threshold and robust kernel alone reject them. Measured with '
         'the simulator\'s labels (the best exclusion can do; bench_odometry_sim.py '
-        'exclude-labels): backhoe_swing drift 0.14 % alone, 0.34 % excluded, worst yaw 1.07 / '
-        '1.05 deg; odometry_travel_site 0.85 % / 0.66 %: no consistent gain.'))
+        'exclude-labels), alone / excluded: odometry_travel_site drift (seeds 0-2) '
+        '0.28/0.25/0.38 % / 0.26/0.26/0.27 %, backhoe_swing final yaw -0.07 / -0.53 deg, '
+        'worst 1.03 / 1.03 deg, odometry_swing360_site worst 0.74 / 0.73 deg: no consistent '
+        'gain. With the tracker\'s tracks in the graph (cw-safety eval, 40 s) it fails: the '
+        'parked truck and the bucket\'s cylinders take ~9000 of 13000 points, backhoe_swing '
+        'yaw error median 0.16 -> 46 deg, odometry_travel_site position error max 0.09 -> '
+        '19 m.'))
     mover_margin_m: float = field(default=0.3, metadata=meta(
         'Radius added around a tracked mover\'s footprint when excluding it, m.', min=0.0))
 
