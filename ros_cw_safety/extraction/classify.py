@@ -30,6 +30,11 @@ _HEAD_MAX_SIDE_M = 0.45
 _HEAD_BOTTOM_M = 1.45
 _HEAD_MIN_WIDTH_M = 0.07
 _HEAD_MIN_RING_WIDTH_M = 0.06
+# The lowest top ring a crouching person may show far from a low scanner, and how far above
+# the least worker height the next laser up must pass for it to count (fixed_site, 1.3 m: a
+# crouching person 15 m away is hit at 0.48 m, the next laser passes at 1.03 m).
+_LOW_TOP_M = 0.35
+_LOW_TOP_MARGIN_M = 0.3
 # Rope posts and barrier poles are lower than this (the simulator's: 1 m).
 _TALLER_THAN_POSTS_M = 1.3
 # A return this much nearer than a candidate, in its columns, hides that ring from it.
@@ -199,23 +204,26 @@ def lowest_beam_height(range_m: np.ndarray, sensor_height_m: np.ndarray | float)
 def occluded_rows(ri: RangeImage, cands: np.ndarray, extras: dict[str, np.ndarray],
                   which: np.ndarray, own_body_m: float = OWN_BODY_M,
                   margin_m: float = _OCCLUDER_MARGIN_M,
-                  samples: int = 8) -> tuple[np.ndarray, np.ndarray]:
+                  samples: int = 8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
-    Rings (K, 16) bool in front of the candidates: (hidden by the machine, anything nearer).
+    What each ring sees in the candidates' columns: (hidden by the machine, in front, beyond).
 
-    For the candidates flagged in ``which`` (K,), ``samples`` columns across each one's azimuth
-    span: a ring is in front where most of them hold a return ``margin_m`` nearer than the
-    candidate; it is hidden by the machine a scanner on it stands on where that return is also
-    within ``own_body_m`` of the sensor (cab roof, deck), or, on a downward-looking ring, there
-    is no return at all (the machine's body inside the sensor's minimum range). With
-    ``own_body_m`` 0 (a fixed scanner) nothing is hidden by the machine.
+    Each (K, 16) bool. For the candidates flagged in ``which`` (K,), ``samples`` columns across
+    each one's azimuth span: a ring is *in front* where most of them hold a return
+    ``margin_m`` nearer than the candidate, *beyond* where most hold one ``margin_m`` farther
+    or none (it passes the candidate: what it hits lies behind it); it is *hidden by the
+    machine* a scanner on it stands on where the nearer return is also within ``own_body_m``
+    of the sensor (cab roof, deck), or, on a downward-looking ring, there is no return at all
+    (the machine's body inside the sensor's minimum range). With ``own_body_m`` 0 (a fixed
+    scanner) nothing is hidden by the machine.
     """
     k = cands.size
     hidden = np.zeros((k, LAYERS), dtype=bool)
     front = np.zeros((k, LAYERS), dtype=bool)
+    beyond = np.zeros((k, LAYERS), dtype=bool)
     idx = np.flatnonzero(which)
     if idx.size == 0:
-        return hidden, front
+        return hidden, front, beyond
     lo = extras['azimuth_lo_rad'][idx]
     hi = extras['azimuth_hi_rad'][idx]
     az = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, samples)[None, :]
@@ -227,12 +235,17 @@ def occluded_rows(ri: RangeImage, cands: np.ndarray, extras: dict[str, np.ndarra
     pix = ri.index[:, col]  # (16, K', samples)
     have = pix >= 0
     r = ri.range_xy_m[np.maximum(pix, 0)]
-    near = have & (r < (cands['range_m'][idx] - margin_m)[None, :, None])
-    front[idx] = (np.count_nonzero(near, axis=2) * 2 > samples).T
+    rc = cands['range_m'][idx][None, :, None]
+    near = have & (r < rc - margin_m)
+    half = samples // 2
+    front[idx] = (np.count_nonzero(near, axis=2) > half).T
+    far = ~have | (r > rc + margin_m)
     if own_body_m > 0.0:
         own = (near & (r < own_body_m)) | (~have & _DOWNWARD[:, None, None])
-        hidden[idx] = (np.count_nonzero(own, axis=2) * 2 > samples).T
-    return hidden, front
+        hidden[idx] = (np.count_nonzero(own, axis=2) > half).T
+        far &= ~own
+    beyond[idx] = (np.count_nonzero(far, axis=2) > half).T
+    return hidden, front, beyond
 
 
 def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConfig,
@@ -266,21 +279,40 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     in_front = extras.get('front_rows')
     if in_front is None:
         in_front = np.zeros(beam_z.shape, dtype=bool)
+    beyond = extras.get('beyond_rows')
+    if beyond is None:  # no range image: every laser under the candidate passes it
+        beyond = ~hidden
     above = beam_z >= 0.0
-    # Lasers passing between the ground and the candidate's lowest point that see the ground
-    # behind it: under a person they would hit his legs (a rope, a boom, an edge floats).
+    # Lasers passing between the ground and the candidate's lowest point that do not end on
+    # it: under a person they would hit his legs or feet (those within the ground threshold
+    # are labelled ground, at his range); a rope, a boom, an edge floats. What cuts them off
+    # nearer may hide legs or nothing: only the machine under the scanner is taken to hide.
     under = above & (beam_z < (bottom - 0.1)[:, None])
-    free_below = np.count_nonzero(under & ~hidden, axis=1)
+    free_below = np.count_nonzero(under & (beyond | in_front) & ~hidden, axis=1)
     # Density against a person as tall as the candidate (a crouching one near the sensor
     # spans a third of the lasers a standing one does), on the lasers not hidden from it.
     tall = np.clip(h, cfg.worker_min_height_m, _PERSON_HEIGHT_M)
     seen_rings = np.count_nonzero(above & (beam_z <= tall[:, None]) & ~hidden, axis=1)
     cols = _PERSON_WIDTH_M / (np.maximum(rng, 0.5) * np.radians(azimuth_resolution_deg))
     dense = cands['n_points'] >= cfg.worker_min_density * cols * np.maximum(seen_rings, 1)
+    # The top of what it belongs to: the laser over it is not cut off by something nearer (a
+    # truck's top seen under a nearer part of it is no head).
+    rows = np.arange(h.size)
+    over = np.argmax(beam_z > (h + 0.05)[:, None], axis=1)
+    has_over = beam_z[rows, over] > h + 0.05
+    capped = in_front[rows, over] & has_over
+    # Far from a low scanner the rings are half a metre apart: a crouching person's top ring
+    # can pass at his hips. His top lies anywhere below the next laser up (when that one sees
+    # past him), so the lowest worker is judged against that, for a candidate at least
+    # _LOW_TOP_M high.
+    next_z = np.where(has_over, beam_z[rows, over], h)
+    low_top = ((h >= _LOW_TOP_M) & ~capped
+               & (next_z >= cfg.worker_min_height_m + _LOW_TOP_MARGIN_M))
+    high_enough = (h >= cfg.worker_min_height_m) | low_top
     # What shows of a person whose legs a nearer object hides (the machine's deck and cab
-    # roof behind a scanner on it, a truck), or who is lower than the lowest laser passes
-    # over them (crouching near a high mount): no laser under it sees the ground.
-    upper_part = (free_below == 0) & (h >= _OCCLUDED_MIN_HEIGHT_M)
+    # roof behind a scanner on it), or who is lower than the lowest laser passes over them
+    # (crouching near a high mount): no laser under it sees past it.
+    upper_part = (free_below == 0) & ((h >= _OCCLUDED_MIN_HEIGHT_M) | low_top)
     # Lowest point: near the ground, or near the lowest laser where that passes above it.
     bottom_ok = (bottom <= np.maximum(cfg.worker_max_bottom_m,
                                       lowest_beam_height(rng, hs) + 0.3)) | upper_part
@@ -288,28 +320,28 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # head shows, and a raised arm: a patch that size, not a beam's top seen along its length.
     head_only = bottom > _HEAD_ONLY_BOTTOM_M
     head_ok = ~head_only | (long_side <= _HEAD_MAX_SIDE_M)
-    # The top of what it belongs to: the laser over it is not cut off by something nearer (a
-    # truck's top seen under a nearer part of it is no head).
-    over = np.argmax(beam_z > (h + 0.05)[:, None], axis=1)
-    capped = in_front[np.arange(h.size), over] & (beam_z[np.arange(h.size), over] > h + 0.05)
     # On each ring: a rope post is one wide ring (the rope) over narrow ones; a person as tall
     # as a rope post is never, but a taller one's top ring crosses only his head, half his
-    # width (of two rings, one is his head).
-    # Seen whole: nothing nearer crosses it either (a truck's side seen past the arm is cut).
+    # width (of two rings, one is his head). Only for one seen whole: not capped, and nothing
+    # nearer crosses him either (a truck's side seen past the arm is cut).
     crossed = np.any(in_front & (beam_z >= bottom[:, None]) & (beam_z <= h[:, None]), axis=1)
     ring_width = np.where((h >= _TALLER_THAN_POSTS_M) & ~capped & ~crossed,
                           extras.get('ring_width_hi_m', extras['ring_width_m']),
                           extras['ring_width_m'])
     wide = ((extras['width_m'] >= cfg.worker_min_width_m)
             & (ring_width >= cfg.worker_min_ring_width_m))
-    head = ((bottom > _HEAD_BOTTOM_M) & (long_side <= _HEAD_MAX_SIDE_M) & ~capped
+    # Only a head shows above the shoulders, or where no laser passes under the candidate
+    # (the lowest one just under a crouching person's crown, close to the sensor).
+    crown = (bottom > _HEAD_BOTTOM_M) | (
+        (np.count_nonzero(under, axis=1) == 0) & (bottom >= _OCCLUDED_MIN_HEIGHT_M - 0.1))
+    head = (crown & (long_side <= _HEAD_MAX_SIDE_M) & ~capped
             & (extras['width_m'] >= _HEAD_MIN_WIDTH_M)
             & (extras['ring_width_m'] >= _HEAD_MIN_RING_WIDTH_M))
     # A person hit by several lasers shows on more than one of them (a lone ring segment at
     # head height in the open is a rope, a truck's edge or a roof line), unless the lasers
     # under the one that hits him are hidden or pass under the ground.
     rings_ok = (extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4) | upper_part
-    worker = ((h >= cfg.worker_min_height_m) & (h <= cfg.worker_max_height_m)
+    worker = (high_enough & (h <= cfg.worker_max_height_m)
               & (long_side <= cfg.worker_max_footprint_m) & (wide | head)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
               & bottom_ok & head_ok & rings_ok & dense)

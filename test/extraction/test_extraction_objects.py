@@ -197,11 +197,12 @@ def _machine_mount(on_machine: bool = True) -> ExtractionConfig:
                                                   arm_half_width_deg=30.0))
 
 
-def _class_near(boxes: list[Box], at: Box, cfg: ExtractionConfig, revs: int = 3) -> list[int]:
+def _class_near(boxes: list[Box], at: Box, cfg: ExtractionConfig, revs: int = 3,
+                sensor_height_m: float = 2.75) -> list[int]:
     ex = Extractor(cfg)
     out = []
     for i in range(revs):
-        pts, _ = revolution(Scene(sensor_height_m=2.75, boxes=boxes), seed=i)
+        pts, _ = revolution(Scene(sensor_height_m=sensor_height_m, boxes=boxes), seed=i)
         c = ex.process(pts, i * 100_000_000).candidates
         d = np.hypot(c['x'] - at.x, c['y'] - at.y)
         out.append(int(c['object_class'][d.argmin()]) if d.size and d.min() < 0.6 else -1)
@@ -232,3 +233,26 @@ def test_a_crouching_person_under_only_the_lowest_laser_is_a_worker_a_floating_s
     # A slab as high 11 m away, where the lasers under it see the ground, is not a person.
     slab = Box(0.0, 11.0, 0.4, 0.4, 0.15, z0=0.85, kind='slab')
     assert W not in _class_near([slab], slab, _machine_mount())
+
+
+def test_from_a_low_scanner_a_far_crouching_person_hit_at_the_hips_is_a_worker() -> None:
+    # From 1.3 m the lasers 15 m away pass 0.5 m and 1.04 m up: a crouching person (1.0 m)
+    # shows on the lower alone, below the least worker height; his top lies below the next.
+    cfg = ExtractionConfig(ground=GroundConfig(sensor_height_m=1.3))
+    far = worker(0.0, 15.0, crouch=True)
+    W = contract.CLASS_WORKER
+    assert W in _class_near([far], far, cfg, sensor_height_m=1.3)
+    # Close by, where the next laser passes at 0.6 m, a box as low is not a person.
+    low = Box(0.0, 8.0, 0.5, 0.5, 0.55, kind='box')
+    assert W not in _class_near([low], low, cfg, sensor_height_m=1.3)
+
+
+def test_next_to_a_low_scanner_a_crouching_persons_crown_is_a_worker_a_post_top_not() -> None:
+    # 1.3 m from a 1.3 m-high scanner the lowest laser passes 0.95 m up: of a crouching person
+    # it hits the crown alone; a rope post (1 m) there is as thin as it was.
+    cfg = ExtractionConfig(ground=GroundConfig(sensor_height_m=1.3))
+    low = worker(-1.3, 0.3, crouch=True)
+    post = Box(0.3, -1.3, 0.06, 0.06, 1.0, kind='post')
+    W = contract.CLASS_WORKER
+    assert _class_near([low, post], low, cfg, sensor_height_m=1.3) == [W] * 3
+    assert W not in _class_near([low, post], post, cfg, sensor_height_m=1.3)
