@@ -35,6 +35,10 @@ _HEAD_MIN_RING_WIDTH_M = 0.06
 # crouching person 15 m away is hit at 0.48 m, the next laser passes at 1.03 m).
 _LOW_TOP_M = 0.35
 _LOW_TOP_MARGIN_M = 0.3
+# A person's crown (with a helmet) is at most this high: the narrower rules for his head
+# alone are not for the boom seen 2.0-2.1 m up just over the lowest laser (backhoe_swing,
+# 2.7-2.9 m off, where only a person taller than 2 m shows at all).
+_HEAD_MAX_TOP_M = 1.95
 # Rope posts and barrier poles are lower than this (the simulator's: 1 m).
 _TALLER_THAN_POSTS_M = 1.3
 # A return this much nearer than a candidate, in its columns, hides that ring from it.
@@ -325,7 +329,8 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # width (of two rings, one is his head). Only for one seen whole: not capped, and nothing
     # nearer crosses him either (a truck's side seen past the arm is cut).
     crossed = np.any(in_front & (beam_z >= bottom[:, None]) & (beam_z <= h[:, None]), axis=1)
-    ring_width = np.where((h >= _TALLER_THAN_POSTS_M) & ~capped & ~crossed,
+    person_top = (h >= _TALLER_THAN_POSTS_M) & (h <= _HEAD_MAX_TOP_M)
+    ring_width = np.where(person_top & ~capped & ~crossed,
                           extras.get('ring_width_hi_m', extras['ring_width_m']),
                           extras['ring_width_m'])
     wide = ((extras['width_m'] >= cfg.worker_min_width_m)
@@ -334,7 +339,7 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # (the lowest one just under a crouching person's crown, close to the sensor).
     crown = (bottom > _HEAD_BOTTOM_M) | (
         (np.count_nonzero(under, axis=1) == 0) & (bottom >= _OCCLUDED_MIN_HEIGHT_M - 0.1))
-    head = (crown & (long_side <= _HEAD_MAX_SIDE_M) & ~capped
+    head = (crown & (long_side <= _HEAD_MAX_SIDE_M) & (h <= _HEAD_MAX_TOP_M) & ~capped
             & (extras['width_m'] >= _HEAD_MIN_WIDTH_M)
             & (extras['ring_width_m'] >= _HEAD_MIN_RING_WIDTH_M))
     # A person hit by several lasers shows on more than one of them (a lone ring segment at
