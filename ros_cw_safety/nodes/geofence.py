@@ -137,6 +137,7 @@ class GeofenceNode(Node):
         self.bad_messages = 0
         self.step_ms = 0.0
         self.published = 0
+        self.resets_backwards = 0
         self._pub_alerts = self.create_publisher(DiagnosticArray, c.TOPIC_ALERTS, RELIABLE_QOS)
         self._pub_act = self.create_publisher(DiagnosticArray, c.TOPIC_ACTIVITIES, RELIABLE_QOS)
         self._pub_act_markers = self.create_publisher(MarkerArray, c.TOPIC_ACTIVITY_MARKERS,
@@ -265,11 +266,14 @@ class GeofenceNode(Node):
     def _revolution(self, stamp_ns: int, agents: list[Agent], bucket: Bucket | None,
                     relabel_only: bool) -> None:
         if stamp_ns <= self._last_rev_ns:
-            # The other input already decided this revolution; the identified copy only
-            # brings names.
-            if relabel_only and self._last_step is not None:
-                self._publish_alerts_if_changed()
-            return
+            if (self._last_rev_ns - stamp_ns) * 1e-9 > self.cfg.max_backwards_s:
+                self._restart_timeline(stamp_ns)
+            else:
+                # The other input already decided this revolution; the identified copy only
+                # brings names.
+                if relabel_only and self._last_step is not None:
+                    self._publish_alerts_if_changed()
+                return
         t0 = time.perf_counter()
         self._last_rev_ns = stamp_ns
         pose = pose_stamp = None
@@ -292,6 +296,20 @@ class GeofenceNode(Node):
         self.step_ms = (time.perf_counter() - t0) * 1e3
         self._publish_alerts_if_changed()
         self._publish_zones()
+
+    def _restart_timeline(self, stamp_ns: int) -> None:
+        # Time went back (a replay restarted or looped, the clock jumped): ignoring the new
+        # timeline would leave the last decision standing while the inputs look fresh.
+        self.get_logger().warning(
+            f'tracks stamped {(self._last_rev_ns - stamp_ns) * 1e-9:.1f} s before the last '
+            f'revolution: new timeline, geofence state restarted')
+        self.engine = GeofenceEngine(self.cfg, self.site)
+        back_ns = int(self.cfg.max_backwards_s * 1e9)
+        if self._odom is not None and self._odom[0] - stamp_ns > back_ns:
+            self._odom = None  # the old timeline's pose (the new one's may have come first)
+        self._identities = {}  # names of the old timeline's track ids
+        self._last_rev_ns = 0
+        self.resets_backwards += 1
 
     # --- outputs --------------------------------------------------------------------------
     def _decision(self) -> tuple[str, tuple[str, ...], tuple[str, ...]]:
@@ -446,7 +464,7 @@ class GeofenceNode(Node):
         values = {
             'alert_level': level, 'revolutions': self.revolutions,
             'bad_messages': self.bad_messages, 'step_ms': round(self.step_ms, 3),
-            'alerts_published': self.published,
+            'alerts_published': self.published, 'resets_backwards': self.resets_backwards,
             'zones': len(self.engine.zones()),
             **{f'{n}_age_s': round(min(self.inputs.age_s(n, now), 1e6), 3)
                for n in (INPUT_POINTS, INPUT_ODOM, INPUT_TRACKS, INPUT_IDENTITIES)},

@@ -219,6 +219,10 @@ class GeofenceConfig:
         'Append-only transgression log (JSON lines); empty disables it.'))
     sensor_diagnostics: tuple[str, ...] = field(default=('vlp16_driver',), metadata=meta(
         '/diagnostics status names whose ERROR or STALE means protection is lost.'))
+    max_backwards_s: float = field(default=1.0, metadata=meta(
+        'Tracks stamped more than this before the last decided revolution are a new timeline '
+        '(replay restart, clock jump): the engine restarts instead of ignoring them; less is a '
+        'late copy (dropped), s.', min=0.0))
     machine: MachineConfig = field(default_factory=MachineConfig)
     motion_area: MotionAreaConfig = field(default_factory=MotionAreaConfig)
     alert: AlertConfig = field(default_factory=AlertConfig)

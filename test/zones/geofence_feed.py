@@ -35,6 +35,7 @@ class Feed:
         self.bucket_velocity = (0.5, 0.0)  # a moving bucket: the machine is operated
         self.send = {'points': True, 'odom': True, 'tracks': True, 'identified': False}
         self.changed_at: dict[int, float] = {}  # track id -> monotonic time of the last move
+        self.stamp_offset_ns = 0  # < 0: the stamps of a replay that restarted
         self._lock = threading.Lock()
         self.pubs = {
             'odom': probe.publisher(c.TOPIC_ODOM, Odometry, RELIABLE_QOS),
@@ -86,7 +87,7 @@ class Feed:
 
     def publish_revolution(self) -> None:
         with self._lock:
-            now = time.time_ns()
+            now = time.time_ns() + self.stamp_offset_ns
             header = Header(stamp=_stamp(now), frame_id=c.FRAME_SENSOR)
             if self.send['points']:
                 self.pubs['points'].publish(to_msg(self._cloud, header))

@@ -124,6 +124,38 @@ def test_alerts_go_from_fault_to_clear_to_danger_and_fault_when_points_stop(
     assert node.alive()
 
 
+def test_a_replay_restart_is_a_new_timeline_not_a_frozen_decision(
+        tmp_path, ros_env, probe, processes) -> None:
+    alerts = probe.subscribe(c.TOPIC_ALERTS, DiagnosticArray)
+    health = probe.subscribe('/diagnostics', DiagnosticArray)
+    _start(tmp_path, ros_env, processes)
+    feed = Feed(probe)
+    feed.workers[1] = (3.0, 1.0)
+    probe.wait_for_subscribers(feed.pubs['tracks'])
+    feed.start()
+    try:
+        wait_until(lambda: alerts and _overall(alerts[-1])['level'] == 'DANGER', 10.0, 'DANGER')
+        # The bag starts again from its beginning, a minute earlier, the worker outside:
+        # the operator must see that, not the last revolution of the old timeline.
+        with feed._lock:
+            feed.stamp_offset_ns = -60 * 10**9
+            feed.workers[1] = (15.0, 0.0)
+        wait_until(lambda: _overall(alerts[-1])['level'] == 'CLEAR', 5.0, 'CLEAR on the new '
+                   'timeline')
+        assert float(_overall(alerts[-1])['revolution_stamp_ns']) < time.time_ns() - 50e9
+
+        def resets():
+            for arr in reversed(list(health)):
+                for st in arr.status:
+                    if st.name == 'geofence':
+                        return values_dict(st).get('resets_backwards')
+            return None
+
+        wait_until(lambda: resets() == '1', 5.0, 'the restart counted on /diagnostics')
+    finally:
+        feed.stop()
+
+
 def test_identities_name_agents_and_a_dead_identity_node_still_alerts(
         tmp_path, ros_env, probe, processes) -> None:
     alerts = probe.subscribe(c.TOPIC_ALERTS, DiagnosticArray)
