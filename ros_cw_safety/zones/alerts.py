@@ -124,8 +124,9 @@ class MachineState:
         self.cfg = cfg
         self._prev: tuple[int, MachinePose] | None = None
         self._last_motion_ns: int | None = None
-        self.swing_rate_rad_s = 0.0
+        self.swing_rate_rad_s = 0.0  # signed, rad/s (counter-clockwise positive)
         self.travel_speed_mps = 0.0
+        self.rate_stamp_ns: int | None = None  # odometry stamp the rates were measured at
 
     def update(self, stamp_ns: int, pose: MachinePose, bucket: Bucket | None,
                pose_stamp_ns: int | None = None) -> str:
@@ -146,12 +147,13 @@ class MachineState:
             dt = (ps - t0) * 1e-9
             if dt > 1e-3:
                 dyaw = math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau)
-                self.swing_rate_rad_s = abs(dyaw) / dt
+                self.swing_rate_rad_s = dyaw / dt
                 self.travel_speed_mps = math.hypot(pose.x_m - p0.x_m, pose.y_m - p0.y_m) / dt
                 self._prev = (ps, pose)
+                self.rate_stamp_ns = ps
         else:
             self._prev = (ps, pose)
-        moving = (self.swing_rate_rad_s > cfg.operating_swing_rate_rad_s
+        moving = (abs(self.swing_rate_rad_s) > cfg.operating_swing_rate_rad_s
                   or self.travel_speed_mps > cfg.operating_travel_speed_mps)
         # Stopped needs evidence: a bucket seen and still. Without a fresh bucket track the
         # front cannot be seen (a fixed scanner sees no swing in its odometry), so the machine
@@ -280,9 +282,6 @@ class GeofenceEngine:
         self._pit_changed = False
         # track id -> [appeared inside the motion area, last seen ns, judged a machine part]
         self._births: dict[int, list] = {}
-        self._prev_pose: tuple[int, MachinePose] | None = None  # odometry stamp, pose
-        self._odom_rate: tuple[int, float] | None = None  # odometry stamp, signed rad/s
-        self.odom_rate_hold_s = 0.5  # a swing rate older than this is not used
         self.swing_rates_rad_s: list[float] = []  # signed: odometry, bucket
 
     # --- zones ---------------------------------------------------------------------------
@@ -335,12 +334,13 @@ class GeofenceEngine:
             if r_bucket < cfg.machine.min_reach_m or r_bucket > (
                     cfg.machine.max_reach_m + cfg.machine.bucket_reach_tolerance_m):
                 bucket = None  # self-returns, or a worker beyond the reach classed as bucket
-        self._update_swing_rate(stamp_ns, pose, bucket, pose_stamp_ns)
+        if pose is not None:
+            out.machine_state = self.machine.update(stamp_ns, pose, bucket, pose_stamp_ns)
+        self._update_swing_rate(stamp_ns, pose, bucket)
         self.bucket = bucket
         moved = pose is not None and (self.pose is None or pose != self.pose)
         self.pose = pose
         if pose is not None:
-            out.machine_state = self.machine.update(stamp_ns, pose, bucket, pose_stamp_ns)
             if self.swept is not None:
                 before = self.swept.polygon
                 after = self.swept.update(stamp_ns, pose, (bucket.x_m, bucket.y_m)
@@ -399,31 +399,21 @@ class GeofenceEngine:
 
     # --- machine parts seen as workers --------------------------------------------------
     def _update_swing_rate(self, stamp_ns: int, pose: MachinePose | None,
-                           bucket: Bucket | None, pose_stamp_ns: int | None = None) -> None:
+                           bucket: Bucket | None) -> None:
         """
         Signed swing rates (rad/s): from odometry, and the bucket's turn about the centre.
 
-        The odometry rate is taken between distinct odometry stamps and kept while no newer
-        odometry arrived (up to ``odom_rate_hold_s``): the tracks of a revolution often arrive
-        before its odometry, and the pose repeated from the previous revolution measured a
-        swing of 0 rad/s, so a bucket ghost seen as a worker passed for a person standing still
-        (backhoe_swing, one false DANGER).
+        The odometry rate is the machine state's, taken between distinct odometry stamps and
+        used while no newer odometry arrived (up to ``odom_rate_hold_s``): the tracks of a
+        revolution often arrive before its odometry, and the pose repeated from the previous
+        revolution measured a swing of 0 rad/s, so a bucket ghost seen as a worker passed for
+        a person standing still (backhoe_swing, one false DANGER).
         """
         self.swing_rates_rad_s = []
-        ps = stamp_ns if pose_stamp_ns is None else pose_stamp_ns
-        if pose is not None:
-            if self._prev_pose is not None:
-                t0, p0 = self._prev_pose
-                dt = (ps - t0) * 1e-9
-                if dt > 1e-3:
-                    self._odom_rate = (ps, math.remainder(pose.yaw_rad - p0.yaw_rad, math.tau)
-                                       / dt)
-                    self._prev_pose = (ps, pose)
-            else:
-                self._prev_pose = (ps, pose)
-            if self._odom_rate is not None and \
-                    (stamp_ns - self._odom_rate[0]) * 1e-9 <= self.odom_rate_hold_s:
-                self.swing_rates_rad_s.append(self._odom_rate[1])
+        m = self.machine
+        if pose is not None and m.rate_stamp_ns is not None and \
+                (stamp_ns - m.rate_stamp_ns) * 1e-9 <= self.cfg.machine.odom_rate_hold_s:
+            self.swing_rates_rad_s.append(m.swing_rate_rad_s)
         if pose is not None and bucket is not None:
             rx, ry = bucket.x_m - pose.x_m, bucket.y_m - pose.y_m
             r2 = rx * rx + ry * ry

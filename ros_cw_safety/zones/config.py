@@ -59,6 +59,10 @@ class MachineConfig:
         'Travel speed above which the machine counts as operated.', min=0.0, max=10.0))
     operating_hold_s: float = field(default=5.0, metadata=meta(
         'The machine stays "operated" this long after its last motion.', min=0.0, max=600.0))
+    odom_rate_hold_s: float = field(default=0.5, metadata=meta(
+        'The swing rate from odometry is used to tell machine parts from people for this long '
+        'after its odometry stamp (tracks often arrive before their revolution\'s odometry); '
+        'older, only the bucket\'s turn counts, s.', min=0.05, max=5.0))
 
     def __post_init__(self) -> None:
         validate(self)
