@@ -488,6 +488,9 @@ class Tracker:
                 lost, own_id, own_born = self._provisional.pop(tid)
                 st['id'][i], st['born_ns'][i] = own_id, own_born
                 self._lost.append(lost)
+                # A worker who crouched (voted other) may be re-identified once he is a
+                # worker again.
+                st['was_worker'][i] = False
                 self.counters.reid_undone += 1
             elif stamp_ns - st['reid_ns'][i] > probation_ns:
                 self._provisional.pop(tid, None)

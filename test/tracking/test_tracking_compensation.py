@@ -128,6 +128,23 @@ def test_a_track_that_turns_worker_after_confirmation_is_reidentified() -> None:
     assert t.object_class == 'worker' and t.id == first.id
 
 
+def test_a_reidentified_worker_who_crouches_in_probation_gets_the_id_again_standing() -> None:
+    tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0, reid_probation_s=2.0))
+    (first,) = _walk(tracker, (5.0, 0.0), 0, 10)
+    _hide(tracker, 10, 50)
+    (back,) = _walk(tracker, (5.5, 0.5), 60, 5)
+    assert back.id == first.id
+    # He crouches within the probation (voted other): the id waits again ...
+    for k in range(65, 80):
+        (t,) = tracker.update(candidates([(5.5, 0.5, 1.0, CLASS_OTHER)]), stamp(k), np.eye(4))
+    assert t.object_class == 'other' and t.id != first.id
+    assert tracker.counters.reid_undone == 1
+    # ... and is his once he stands up on the same track.
+    for k in range(80, 95):
+        (t,) = tracker.update(candidates([(5.5, 0.5, 1.7)]), stamp(k), np.eye(4))
+    assert t.object_class == 'worker' and t.id == first.id
+
+
 def test_reidentification_reach_grows_with_the_gap_up_to_a_limit() -> None:
     # Hidden 20 s: walking could have taken the worker 21 m away, but only 8 m is looked at.
     for far, same in (((15.0, 0.0), False), ((11.0, 3.0), True)):
