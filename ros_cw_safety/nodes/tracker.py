@@ -226,7 +226,8 @@ class TrackerNode(Node):
         values.update(tracks=len(self._tracker.tracks()), live_tracks=self._tracker.n_tracks,
                       nan_dropped=c.nan_dropped, resets_backwards=c.resets_backwards,
                       spikes_rejected=c.spikes_rejected, tracks_born=c.tracks_born,
-                      tracks_deleted=c.tracks_deleted, pending=len(self._pending))
+                      tracks_deleted=c.tracks_deleted, reidentified=c.reidentified,
+                      reid_undone=c.reid_undone, pending=len(self._pending))
         stale = self.cfg.stale_input_s
         if self._last_candidates is None or now - self._last_candidates > stale:
             return ERROR, f'no candidates for {stale} s', values
