@@ -54,6 +54,7 @@ from scipy.optimize import linear_sum_assignment
 
 _BIG = 1e12
 _GATED = 10.0  # nats remembered against a pair the gate rejected
+_FACINGS = (0.0, 0.5, 1.0)  # body blocking of a standing worker whose facing is unknown
 
 
 @dataclass(frozen=True)
@@ -459,8 +460,20 @@ class IdentityFusion:
         mu, learned_s = prior if prior is not None else (cfg.bias_prior_db, 0.0)
         a = min(learned_s / cfg.bias_learning_s, 1.0)
         sigma_b = cfg.bias_sigma_db + a * (cfg.learned_bias_sigma_db - cfg.bias_sigma_db)
-        bias, c_track, mean_loss = self._robust_fit(r0 + cfg.body_loss_db * blocked, w, mu,
-                                                     sigma_b)
+        # Standing before any walking in the window, the worker's facing is unknown: the body
+        # blocks the tag or not for that whole stretch (not half of it at every sighting, a
+        # level no facing gives): the best-fitting facing of the three.
+        pre = ~walking & (np.maximum.accumulate(
+            np.where(walking, np.arange(walking.size), -1)) < 0)
+        options = _FACINGS if pre.any() and cfg.body_loss_db > 0.0 else (None,)
+        best = None
+        for b in options:
+            if b is not None:
+                blocked = np.where(pre, b, blocked)
+            fit = self._robust_fit(r0 + cfg.body_loss_db * blocked, w, mu, sigma_b)
+            if best is None or fit[1] < best[0][1]:
+                best = (fit, blocked)
+        (bias, c_track, mean_loss), blocked = best
         c_free = self._free_fit(rss[inside][ok] - tx[inside][ok], w, t_ok)
         cost = c_track - c_free - cfg.tagged_track_llr
         trend = float(np.ptp(loss + cfg.body_loss_db * blocked * walking))
