@@ -708,11 +708,17 @@ class IdentityFusion:
         tau = self.cfg.contradiction_memory_s
         if tau <= 0.0:
             return cost
-        prev = self._contra.get((beacon, tid))
+        key = (beacon, tid)
+        prev = self._contra.get(key)
         past = -math.inf if prev is None else (
             prev[0] * math.exp(-(stamp_ns - prev[1]) * 1e-9 / tau))
         if cost > past and cost >= self.cfg.match_llr:
-            self._contra[(beacon, tid)] = (cost, stamp_ns)
+            self._contra[key] = (cost, stamp_ns)
+            return cost
+        if prev is not None and past < self.cfg.match_llr:
+            # Faded below decisive: forgotten. A faded cost never reaches 0, and any positive
+            # cost loses to 'not tracked', so kept it would bar the pair for the track's life.
+            del self._contra[key]
             return cost
         return max(cost, past)
 
