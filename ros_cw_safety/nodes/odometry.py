@@ -167,7 +167,7 @@ class OdometryNode(Node):
         values.update(input_rate_hz=len([t for t in self._rx_times if now - t < 1.0]),
                       resets=c.resets, restarts=c.restarts, degenerate_revolutions=c.degenerate,
                       insufficient_revolutions=c.insufficient, invalid_points=c.invalid_points,
-                      ground_unobserved=c.ground_unobserved, redeskewed=c.redeskewed)
+                      ground_unobserved=c.ground_unobserved)
         if r is not None:
             values.update(status=r.status, registration_ms=r.registration_ms,
                           points_in=r.n_points_in, points_used=r.n_points_used,

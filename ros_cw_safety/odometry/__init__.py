@@ -15,11 +15,9 @@ from ros_cw_safety.odometry.odometry import (
     LidarOdometry,
     OdometryResult,
     constraint_eigenvalues,
-    fractional_motion,
 )
 
 __all__ = [
     'STATUS_DEGENERATE', 'STATUS_INSUFFICIENT', 'STATUS_OK', 'STATUS_RESET', 'STATUS_RESTARTED',
     'LidarOdometry', 'OdometryConfig', 'OdometryResult', 'constraint_eigenvalues',
-    'fractional_motion',
 ]

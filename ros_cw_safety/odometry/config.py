@@ -18,16 +18,6 @@ class OdometryConfig:
         'Points nearer than this (the machine itself) are not registered, m.', min=0.0))
     deskew: bool = field(default=True, metadata=meta(
         'Motion-compensate each revolution with the per-point time field.'))
-    deskew_iterations: int = field(default=1, metadata=meta(
-        'Deskew-and-register passes per revolution: a pass after the first deskews again with '
-        'the motion ICP found, where it differs from the previous revolution\'s by more than '
-        'redeskew_min_m / redeskew_min_deg (a swing or travel starting or stopping).',
-        min=1, max=5))
-    redeskew_min_m: float = field(default=0.02, metadata=meta(
-        'Motion change over one revolution that triggers another deskew pass, m.', min=0.0))
-    redeskew_min_deg: float = field(default=0.2, metadata=meta(
-        'Rotation change over one revolution that triggers another deskew pass, deg.',
-        min=0.0))
     voxel_size_m: float = field(default=0.75, metadata=meta(
         'Local map voxel size (KISS-ICP mapping.voxel_size), m. 0.75 measured best on the '
         'simulated sites (bench/bench_odometry_sim.py: 1.0 lags a 360 deg swing by 1.5 deg, '

@@ -95,7 +95,6 @@ class _Counters:
     insufficient: int = 0
     degenerate: int = 0
     invalid_points: int = 0
-    redeskewed: int = 0  # deskew-and-register passes after the first
     ground_unobserved: int = 0  # registrations the ground could not correct
     extra: dict[str, int] = field(default_factory=dict)
 
@@ -111,15 +110,6 @@ def _orthonormal(pose: np.ndarray) -> np.ndarray:
     u, _, vt = np.linalg.svd(out[:3, :3])
     out[:3, :3] = u @ vt
     out[3] = [0.0, 0.0, 0.0, 1.0]
-    return out
-
-
-def fractional_motion(delta: np.ndarray, fraction: float) -> np.ndarray:
-    """``delta`` (4x4) scaled along its screw to ``fraction`` (rotation vector and translation)."""
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_rotvec(Rotation.from_matrix(delta[:3, :3]).as_rotvec()
-                                       * fraction).as_matrix()
-    out[:3, 3] = delta[:3, 3] * fraction
     return out
 
 
@@ -361,28 +351,6 @@ class LidarOdometry:
             max_correspondance_distance=3.0 * sigma, kernel=sigma,
         )
         new_pose = np.asarray(new_pose, dtype=float)
-        if c.deskew_iterations > 1 and len(stamps) and np.isfinite(new_pose).all():
-            # The scan was deskewed with the previous revolution's motion; where ICP found a
-            # different motion (a swing or travel starting or stopping), deskew again with it.
-            used = velocity_motion(self._velocity, span)
-            for _ in range(c.deskew_iterations - 1):
-                found = motion_velocity(np.linalg.inv(self._last_pose) @ _orthonormal(new_pose),
-                                        ahead_s)
-                delta = velocity_motion(found, span)
-                change = np.linalg.inv(used) @ delta
-                used = delta
-                if np.linalg.norm(change[:3, 3]) < c.redeskew_min_m and \
-                        _rotation_angle_deg(change[:3, :3]) < c.redeskew_min_deg:
-                    break
-                self.counters.redeskewed += 1
-                frame_down, source, scene_points, ground_pts, n_excluded = prepare(delta)
-                if len(scene_points) < c.min_points_used:
-                    break
-                new_pose = np.asarray(self._registration.align_points_to_map(
-                    points=source, voxel_map=self._map, initial_guess=_orthonormal(new_pose),
-                    max_correspondance_distance=3.0 * sigma, kernel=sigma), dtype=float)
-                if not np.isfinite(new_pose).all():
-                    break
         deviation = np.linalg.inv(initial_guess) @ new_pose if np.isfinite(new_pose).all() \
             else np.full((4, 4), np.nan)
         corr_m = float(np.linalg.norm(deviation[:3, 3]))

@@ -106,6 +106,7 @@ def test_odometry_keeps_height_and_tilt_while_the_machine_travels() -> None:
     # of height after 24 m); the ground constraint holds z, roll and pitch.
     assert abs(err[2, 3]) < 0.05
     assert math.degrees(math.acos(min(1.0, err[2, 2]))) < 0.3  # tilt of the z axis
-    # Loose bound on the travelled distance (the simulator's travel starts at full speed);
-    # bench/bench_odometry_sim.py measures the drift against the 1 % target.
-    assert np.linalg.norm(err[:2, 3]) < 0.35
+    # Along the track (measured 0.036 m after 6 m): ground at the foot of walls left in the ICP
+    # source held the estimate at its prediction while the machine started (0.25 m). A bound,
+    # not the target: bench/bench_odometry_sim.py measures the drift against the 1 %.
+    assert np.linalg.norm(err[:2, 3]) < 0.10
