@@ -153,7 +153,11 @@ def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
     out['range_m'] = np.hypot(cen[sel, 0], cen[sel, 1])
     out['volume_m3'] = vox[sel] * voxel_size_m ** 3
     out['n_points'] = cnt[sel]
-    return out, sel, {'bottom_m': bottom[sel], 'width_m': width[sel], 'rings': n_rings[sel],
+    piece = np.zeros(k, dtype=bool)
+    if cl.first_piece is not None:
+        piece[cl.first_piece:] = True
+    return out, sel, {'piece': piece[sel],
+                      'bottom_m': bottom[sel], 'width_m': width[sel], 'rings': n_rings[sel],
                       'ring_width_m': ring_width[sel], 'ring_width_hi_m': ring_width_hi[sel],
                       'azimuth_lo_rad': cen_az[sel] + rel_lo[sel],
                       'azimuth_hi_rad': cen_az[sel] + rel_hi[sel]}
@@ -346,7 +350,11 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # head height in the open is a rope, a truck's edge or a roof line), unless the lasers
     # under the one that hits him are hidden or pass under the ground.
     rings_ok = (extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4) | upper_part
-    worker = (high_enough & (h <= cfg.worker_max_height_m)
+    # A piece cut off a cluster against the background (clustering.split_people) stands on
+    # the ground: no laser under it sees past it (the bucket over the truck it dumps into).
+    piece = extras.get('piece')
+    grounded = ~piece | (free_below == 0) if piece is not None else np.ones(h.size, bool)
+    worker = (high_enough & grounded & (h <= cfg.worker_max_height_m)
               & (long_side <= cfg.worker_max_footprint_m) & (wide | head)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
               & bottom_ok & head_ok & rings_ok & dense)

@@ -13,6 +13,7 @@ ring spacing at their range.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +84,7 @@ class Clusters:
     voxel_label: np.ndarray
     voxel_keys: np.ndarray
     n_clusters: int
+    first_piece: int | None = None  # clusters from here on were cut out by split_people
 
 
 def voxel_keys(xyz: np.ndarray, voxel_size_m: float) -> np.ndarray:
@@ -278,3 +280,128 @@ def append_front(cl: Clusters, xyz: np.ndarray, front: np.ndarray, bucket: np.nd
                    voxel_keys=np.concatenate([cl.voxel_keys, ukeys // 2]),
                    n_clusters=k0 + 2)
     return out, k0
+
+
+def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np.ndarray,
+                 voxel_size_m: float, static: Callable[[np.ndarray], np.ndarray],
+                 person_side_m: float = 1.0, jump_m: float = 0.25, near_m: float = 25.0,
+                 static_share: float = 0.5, piece_static_share: float = 0.2) -> Clusters:
+    """
+    Cut a person standing against a parked truck, a cabin or a stack out of its cluster.
+
+    Voxels link a person to a wall up to about 0.7 m away (the range-image pass farther).
+    Within each cluster wider than ``person_side_m`` that comes within ``near_m`` of the
+    sensor and is mostly (``static_share`` of its points) background (``static(idx)``: per
+    revolution point index, in a static voxel), the range image is re-segmented: pixels
+    adjacent along a ring (one or two columns) or on the next ring up stay linked when their
+    horizontal ranges differ by at most ``jump_m``. A resulting piece that could be a person
+    (no wider than ``person_side_m``, standing within 1.2 m of the ground, its top 0.35-2.4 m
+    up, 5 points or more) and is not background itself (at most ``piece_static_share``)
+    becomes a cluster of its own; the rest stays one cluster, as it was. Only the background
+    tells a person from a piece of what he stands by: the moving machine's bucket cut off its
+    arm, or a piece of the truck seen past the arm, look the same.
+    """
+    k = cl.n_clusters
+    if k == 0:
+        return cl
+    pi = cl.point_index
+    lab = cl.label
+    p = np.take(xyz, pi, axis=0)
+    # Per-cluster horizontal extent from the voxels (fewer than points).
+    vk = cl.voxel_keys
+    vx = ((vk >> (2 * _BITS)) & ((1 << _BITS) - 1)).astype(np.int64)
+    vy = ((vk >> _BITS) & ((1 << _BITS) - 1)).astype(np.int64)
+    vl = cl.voxel_label
+    lo_x = np.full(k, np.iinfo(np.int64).max)
+    hi_x = np.full(k, np.iinfo(np.int64).min)
+    lo_y, hi_y = lo_x.copy(), hi_x.copy()
+    np.minimum.at(lo_x, vl, vx)
+    np.maximum.at(hi_x, vl, vx)
+    np.minimum.at(lo_y, vl, vy)
+    np.maximum.at(hi_y, vl, vy)
+    r = ri.range_xy_m[pi]
+    near = np.full(k, np.inf)
+    np.minimum.at(near, lab, r)
+    # Wider than a person (in whole voxels), and near enough to matter.
+    big = ((np.maximum(hi_x - lo_x, hi_y - lo_y) + 1) * voxel_size_m > person_side_m + 0.5) \
+        & (near <= near_m)
+    sel = np.flatnonzero(big[lab])
+    if sel.size == 0:
+        return cl
+    is_static = static(pi[sel])
+    total = np.bincount(lab, minlength=k)
+    share = np.bincount(lab[sel], weights=is_static, minlength=k) / np.maximum(total, 1)
+    keep = share[lab[sel]] >= static_share
+    sel, is_static = sel[keep], is_static[keep]
+    if sel.size == 0:
+        return cl
+    g = pi[sel]  # revolution indices of the points of the big clusters
+    n = xyz.shape[0]
+    local = np.full(n + 1, -1, dtype=np.int64)
+    local[g] = np.arange(g.size)
+    owner = lab[sel]
+    w = ri.width
+    flat = ri.index.reshape(-1)
+    row = ri.pixel[g] // w
+    col = ri.pixel[g] % w
+    rg = r[sel]
+    a_list, b_list = [], []
+    for dr, dc in ((0, 1), (0, 2), (1, 0)):
+        rr = row + dr
+        ok = rr < flat.shape[0] // w
+        nb = np.full(g.size, -1, dtype=np.int64)
+        pix = rr[ok] * w + (col[ok] + dc) % w
+        nb[ok] = flat[pix]
+        j = local[nb]  # -1 where no point or not in a big cluster (local[-1] = -1)
+        m = np.flatnonzero(j >= 0)
+        m = m[owner[j[m]] == owner[m]]
+        a_list.append(m)
+        b_list.append(j[m])
+    a, b = np.concatenate(a_list), np.concatenate(b_list)
+    step = np.abs(rg[a] - rg[b]) > jump_m
+    nseg, seg = components(g.size, a[~step], b[~step])
+    # Per piece: extent, points, height above ground.
+    cnt = np.bincount(seg, minlength=nseg)
+    ps = p[sel]
+    ag = above_ground[g].astype(np.float64)
+    mins = np.full((nseg, 3), np.inf)
+    maxs = np.full((nseg, 3), -np.inf)
+    for i in range(2):
+        np.minimum.at(mins[:, i], seg, ps[:, i])
+        np.maximum.at(maxs[:, i], seg, ps[:, i])
+    np.minimum.at(mins[:, 2], seg, ag)
+    np.maximum.at(maxs[:, 2], seg, ag)
+    side = np.maximum(maxs[:, 0] - mins[:, 0], maxs[:, 1] - mins[:, 1])
+    piece_static = np.bincount(seg, weights=is_static, minlength=nseg) / np.maximum(cnt, 1)
+    person = ((cnt >= 5) & (side <= person_side_m) & (mins[:, 2] <= 1.2)
+              & (maxs[:, 2] >= 0.35) & (maxs[:, 2] <= 2.4)
+              & (piece_static <= piece_static_share))
+    # Along its edge within the cluster the piece stands in front of background (a person
+    # before a wall); the bucket cut off the arm it hangs from is not.
+    a, b = a[step], b[step]
+    a, b = np.concatenate([a, b]), np.concatenate([b, a])
+    edge = seg[a] != seg[b]
+    a, b = a[edge], b[edge]
+    n_edge = np.bincount(seg[a], minlength=nseg)
+    edge_static = np.bincount(seg[a], weights=is_static[b], minlength=nseg)
+    behind = np.bincount(seg[a], weights=(rg[b] > rg[a]), minlength=nseg)
+    person &= (n_edge >= 2) & (edge_static >= 0.8 * n_edge) & (behind >= 0.8 * n_edge)
+    # Never the whole cluster: a piece must leave something of it behind.
+    seg_owner = np.zeros(nseg, dtype=np.int64)
+    seg_owner[seg] = owner
+    per_owner = np.bincount(seg_owner[person], weights=cnt[person], minlength=k)
+    person &= per_owner[seg_owner] < total[seg_owner]
+    cut = np.flatnonzero(person)
+    if cut.size == 0:
+        return cl
+    new_id = np.full(nseg, -1, dtype=np.int64)
+    new_id[cut] = k + np.arange(cut.size)
+    label = lab.copy()
+    moved = new_id[seg] >= 0
+    label[sel[moved]] = new_id[seg[moved]]
+    # Voxels: a voxel takes the label of its first point (pieces and rests rarely share one).
+    vlabel = cl.voxel_label.copy()
+    vlabel[cl.point_voxel] = label
+    return Clusters(point_index=pi, label=label, point_voxel=cl.point_voxel,
+                    voxel_label=vlabel, voxel_keys=cl.voxel_keys,
+                    n_clusters=k + int(cut.size), first_piece=k)

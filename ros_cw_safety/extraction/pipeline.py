@@ -28,7 +28,7 @@ from ros_cw_safety.extraction.classify import (
     classify,
     occluded_rows,
 )
-from ros_cw_safety.extraction.clustering import append_front, cluster, front_split
+from ros_cw_safety.extraction.clustering import append_front, cluster, front_split, split_people
 from ros_cw_safety.extraction.config import ExtractionConfig
 from ros_cw_safety.extraction.ground import GroundEstimator, GroundResult
 from ros_cw_safety.extraction.range_image import RangeImage, project
@@ -127,6 +127,9 @@ class Extractor:
             if not front.any():
                 front = None
         cl = cluster(xyz, select if front is None else select & ~front, ri, ccfg)
+        if self._static_points_known(sensor_pose):
+            cl = split_people(xyz, cl, ri, gr.above_ground_m, ccfg.voxel_size_m,
+                              lambda idx: self._static_of(xyz, idx, stamp_ns, sensor_pose))
         if front is not None:
             cl, k_bucket = append_front(cl, xyz, front, bucket, ccfg.voxel_size_m)
         t3 = time.perf_counter()
@@ -167,6 +170,19 @@ class Extractor:
         return ExtractionResult(stamp_ns=int(stamp_ns), label=label, cluster_id=cluster_id,
                                 candidates=cands, timings_ms=timings, n_bad=ri.n_bad,
                                 static_map_used=static_used, ground=gr, range_image=ri)
+
+    def _static_points_known(self, sensor_pose: np.ndarray | None) -> bool:
+        """The static map can be asked this revolution (a map, and a pose where needed)."""
+        return self.static_map is not None and (sensor_pose is not None
+                                                or self.cfg.background.mode == 'fixed')
+
+    def _static_of(self, xyz: np.ndarray, idx: np.ndarray, stamp_ns: int,
+                   sensor_pose: np.ndarray | None) -> np.ndarray:
+        """Points ``idx`` of the revolution in static voxels of the map."""
+        pts = np.take(xyz, idx, axis=0)
+        if sensor_pose is not None:
+            pts = transform(pts, np.asarray(sensor_pose, dtype=np.float64))
+        return self.static_map.static_mask(pts, stamp_ns)
 
     def _static_points(self, xyz: np.ndarray, select: np.ndarray, stamp_ns: int,
                        sensor_pose: np.ndarray | None) -> np.ndarray | None:

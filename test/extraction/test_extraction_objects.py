@@ -256,3 +256,26 @@ def test_next_to_a_low_scanner_a_crouching_persons_crown_is_a_worker_a_post_top_
     W = contract.CLASS_WORKER
     assert _class_near([low, post], low, cfg, sensor_height_m=1.3) == [W] * 3
     assert W not in _class_near([low, post], post, cfg, sensor_height_m=1.3)
+
+
+def test_a_person_against_a_learned_cabin_wall_is_cut_out_of_it_and_a_worker() -> None:
+    # A cabin 12 m off, a person 0.35 m in front of its wall: one voxel cluster with it. Once
+    # the cabin is background (fixed scanner, after static_after_s) the person is cut out at
+    # the step in range; in the first revolutions he is not.
+    cabin = Box(12.6, 0.0, 0.8, 5.0, 2.6, kind='cabin')
+    person = worker(11.85, 0.8)
+    ex = Extractor(ExtractionConfig())
+    W = contract.CLASS_WORKER
+
+    def person_class(boxes: list[Box], i: int) -> int:
+        pts, _ = revolution(Scene(boxes=boxes), seed=i)
+        c = ex.process(pts, i * 100_000_000).candidates
+        d = np.hypot(c['x'] - person.x, c['y'] - person.y)
+        return int(c['object_class'][d.argmin()]) if d.size and d.min() < 0.5 else -1
+
+    assert person_class([cabin, person], 0) != W  # merged with the wall
+    ex.reset()
+    for i in range(70):
+        pts, _ = revolution(Scene(boxes=[cabin]), seed=i)
+        ex.process(pts, i * 100_000_000)
+    assert [person_class([cabin, person], i) for i in range(70, 73)] == [W] * 3
