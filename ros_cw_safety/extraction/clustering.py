@@ -306,22 +306,18 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
         return cl
     pi = cl.point_index
     lab = cl.label
-    p = np.take(xyz, pi, axis=0)
-    # Per-cluster horizontal extent from the voxels (fewer than points).
+    # Per-cluster horizontal extent and nearest range from the voxels (fewer than points),
+    # by one sort of their labels.
     vk = cl.voxel_keys
-    vx = ((vk >> (2 * _BITS)) & ((1 << _BITS) - 1)).astype(np.int64)
-    vy = ((vk >> _BITS) & ((1 << _BITS) - 1)).astype(np.int64)
     vl = cl.voxel_label
-    lo_x = np.full(k, np.iinfo(np.int64).max)
-    hi_x = np.full(k, np.iinfo(np.int64).min)
-    lo_y, hi_y = lo_x.copy(), hi_x.copy()
-    np.minimum.at(lo_x, vl, vx)
-    np.maximum.at(hi_x, vl, vx)
-    np.minimum.at(lo_y, vl, vy)
-    np.maximum.at(hi_y, vl, vy)
-    r = ri.range_xy_m[pi]
-    near = np.full(k, np.inf)
-    np.minimum.at(near, lab, r)
+    vo = np.argsort(vl.astype(np.uint16) if k <= 1 << 16 else vl, kind='stable')
+    vx = ((vk[vo] >> (2 * _BITS)) & ((1 << _BITS) - 1)) - _BIAS
+    vy = ((vk[vo] >> _BITS) & ((1 << _BITS) - 1)) - _BIAS
+    st = np.concatenate([[0], np.cumsum(np.bincount(vl, minlength=k))[:-1]])
+    lo_x, hi_x = np.minimum.reduceat(vx, st), np.maximum.reduceat(vx, st)
+    lo_y, hi_y = np.minimum.reduceat(vy, st), np.maximum.reduceat(vy, st)
+    vr2 = (vx * vx + vy * vy).astype(np.float64)
+    near = np.sqrt(np.minimum.reduceat(vr2, st)) * voxel_size_m
     # Wider than a person (in whole voxels), and near enough to matter.
     big = ((np.maximum(hi_x - lo_x, hi_y - lo_y) + 1) * voxel_size_m > person_side_m + 0.5) \
         & (near <= near_m)
@@ -344,7 +340,7 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     flat = ri.index.reshape(-1)
     row = ri.pixel[g] // w
     col = ri.pixel[g] % w
-    rg = r[sel]
+    rg = ri.range_xy_m[g]
     a_list, b_list = [], []
     for dr, dc in ((0, 1), (0, 2), (1, 0)):
         rr = row + dr
@@ -362,7 +358,7 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     nseg, seg = components(g.size, a[~step], b[~step])
     # Per piece: extent, points, height above ground.
     cnt = np.bincount(seg, minlength=nseg)
-    ps = p[sel]
+    ps = np.take(xyz, g, axis=0)
     ag = above_ground[g].astype(np.float64)
     mins = np.full((nseg, 3), np.inf)
     maxs = np.full((nseg, 3), -np.inf)

@@ -143,9 +143,10 @@ class Extractor:
         # What is in front of the candidates small enough to be a person (on a scanner on the
         # machine, what of it hides the legs of a person behind it).
         foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
+        maybe = ((foot <= cfg.classify.worker_max_footprint_m)
+                 & (cands['height_m'] <= cfg.classify.worker_max_height_m))
         extras['hidden_rows'], extras['front_rows'], extras['beyond_rows'] = occluded_rows(
-            ri, cands, extras, foot <= cfg.classify.worker_max_footprint_m,
-            OWN_BODY_M if mcfg.on_machine else 0.0)
+            ri, cands, extras, maybe, OWN_BODY_M if mcfg.on_machine else 0.0)
         front_rows = None
         if front is not None:
             rows = np.full(cl.n_clusters, -1, dtype=np.int64)
