@@ -285,6 +285,10 @@ class IdentityFusion:
         self._silent: dict[int, str] = {}  # track -> its matched beacon that went silent
         self._released: dict[tuple[str, int], int] = {}  # ended match -> end stamp
         self._score_cache: dict[tuple[str, int], tuple[tuple, PairScore | None]] = {}
+        # "Not tracked" cost by its exact inputs (stamps + levels): the same for every track
+        # that covers the same sightings of a beacon. This update's and the previous one's.
+        self._free_memo: dict[bytes, float] = {}
+        self._free_memo_prev: dict[bytes, float] = {}
         self._lost: dict[str, int] = {}  # beacon -> when its matched track ended
         self._lost_xy: dict[str, tuple[float, float]] = {}  # ... and where
         self._ended: dict[int, tuple[float, float]] = {}  # track ended this update -> last xy
@@ -452,7 +456,8 @@ class IdentityFusion:
         if (t_ok[-1] - t_ok[0]) * 1e-9 < cfg.min_overlap_s:
             return None
         loss, blocked, walking = self.channel(tt, xy, t_ok)
-        r0 = rss[inside][ok] - tx[inside][ok] + loss  # residual before body loss
+        level = rss[inside][ok] - tx[inside][ok]
+        r0 = level + loss  # residual before body loss
         w = self._weights(t_ok)
         # The track hypothesis: residuals around a tag bias with the learned (or default)
         # prior; the alternative "not tracked": the beacon's own level, constant, anywhere on
@@ -465,17 +470,20 @@ class IdentityFusion:
         # level no facing gives): the best-fitting facing of the three.
         pre = ~walking & (np.maximum.accumulate(
             np.where(walking, np.arange(walking.size), -1)) < 0)
-        options = _FACINGS if pre.any() and cfg.body_loss_db > 0.0 else (None,)
-        best = None
-        for b in options:
-            if b is not None:
-                blocked = np.where(pre, b, blocked)
-            fit = self._robust_fit(r0 + cfg.body_loss_db * blocked, w, mu, sigma_b)
-            if best is None or fit[1] < best[0][1]:
-                best = (fit, blocked)
-        (bias, c_track, mean_loss), blocked = best
-        c_free = self._free_fit(rss[inside][ok] - tx[inside][ok], w, t_ok)
+        if pre.any() and cfg.body_loss_db > 0.0:
+            # The three facings fitted in one batched call (one row each); the first best
+            # wins a tie, as a loop over them would.
+            r = np.where(pre, np.array(_FACINGS)[:, None], blocked)
+            bias, c_track, mean_loss = self._robust_fit(r0 + cfg.body_loss_db * r, w, mu,
+                                                         sigma_b)
+            k = int(np.argmin(c_track))
+            bias, c_track, mean_loss = float(bias[k]), float(c_track[k]), float(mean_loss[k])
+        else:
+            bias, c_track, mean_loss = (float(v) for v in self._robust_fit(
+                r0 + cfg.body_loss_db * blocked, w, mu, sigma_b))
+        c_free = self._free_fit(level, w, t_ok)
         cost = c_track - c_free - cfg.tagged_track_llr
+        # Standing stretches carry no walking heading, so the facing chosen does not enter.
         trend = float(np.ptp(loss + cfg.body_loss_db * blocked * walking))
         return PairScore(int(r0.size), mean_loss, bias, cost, trend)
 
@@ -501,6 +509,17 @@ class IdentityFusion:
         return sc
 
     def _free_fit(self, r: np.ndarray, w: np.ndarray, t: np.ndarray) -> float:
+        """:meth:`_fit_free`, memoised on its exact inputs (``w`` follows from ``t``)."""
+        key = t.tobytes() + r.tobytes()
+        c = self._free_memo.get(key)
+        if c is None:
+            c = self._free_memo_prev.get(key)
+            if c is None:
+                c = self._fit_free(r, w, t)
+            self._free_memo[key] = c
+        return c
+
+    def _fit_free(self, r: np.ndarray, w: np.ndarray, t: np.ndarray) -> float:
         """
         Cost (nats) of "not tracked": the beacon's level follows a line of its own.
 
@@ -527,25 +546,36 @@ class IdentityFusion:
         return float(np.sum(w * loss) + 0.5 * dev @ P @ dev + occam)
 
     def _robust_fit(self, r: np.ndarray, w: np.ndarray, mu: float,
-                    sigma_prior: float) -> tuple[float, float, float]:
+                    sigma_prior: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """
         Robust MAP offset of residuals ``r`` under N(mu, sigma_prior^2).
 
+        ``r`` is one series (n,) or one per row (m, n: facings fitted in one call).
         Returns (offset, cost in nats: weighted Huber loss + prior + Occam factor of the
-        fitted offset, mean loss per sighting).
+        fitted offset, mean loss per sighting), each of shape () or (m,).
         """
         cfg = self.cfg
         sig2, prec = cfg.rssi_sigma_db ** 2, 1.0 / sigma_prior ** 2
-        off = float(np.median(r))
+        # np.median's own arithmetic (the middle one, or the mean of the middle two) without
+        # its overhead, which dominates at window sizes (~20 sightings); r is finite.
+        srt, mid = np.sort(r, axis=-1), r.shape[-1] // 2
+        off = (srt[..., mid:mid + 1] if r.shape[-1] % 2
+               else (srt[..., mid - 1:mid] + srt[..., mid:mid + 1]) / 2.0)
         for _ in range(3):  # IRLS of the Huber loss with the Gaussian prior
             z = np.abs(r - off) / cfg.rssi_sigma_db
             h = w * np.minimum(1.0, cfg.huber_k / np.maximum(z, 1e-9))
-            off = float((np.sum(h * r) / sig2 + mu * prec) / (np.sum(h) / sig2 + prec))
+            off = ((np.sum(h * r, axis=-1, keepdims=True) / sig2 + mu * prec)
+                   / (np.sum(h, axis=-1, keepdims=True) / sig2 + prec))
         loss = huber((r - off) / cfg.rssi_sigma_db, cfg.huber_k)
         n_eff = float(w.sum())
-        wl = float(np.sum(w * loss))
-        cost = (wl + 0.5 * (off - mu) ** 2 * prec
-                + 0.5 * math.log1p(n_eff * sigma_prior ** 2 / sig2))
+        wl = np.sum(w * loss, axis=-1)
+        off = off[..., 0]
+        occam = 0.5 * math.log1p(n_eff * sigma_prior ** 2 / sig2)
+        # The prior term in Python floats, row by row: float ** 2 (C pow) can differ by an
+        # ulp from numpy's x * x, and these costs are kept bit-identical to a fit per facing.
+        cost = np.array([float(a) + 0.5 * (float(o) - mu) ** 2 * prec + occam
+                         for a, o in zip(wl.reshape(-1), off.reshape(-1), strict=True)]
+                        ).reshape(wl.shape)
         return off, cost, wl / n_eff
 
     # --- the update -----------------------------------------------------------------------
@@ -554,6 +584,7 @@ class IdentityFusion:
         """Fuse at one revolution: ``tracks`` stamped ``stamp_ns``, antenna in odom."""
         cfg = self.cfg
         self.counters['updates'] += 1
+        self._free_memo_prev, self._free_memo = self._free_memo, {}
         self._add_tracks(tracks, stamp_ns, antenna_xy)
         self._trim(stamp_ns, {t.track_id for t in tracks})
         ids = [t.track_id for t in tracks]
