@@ -735,7 +735,14 @@ class IdentityFusion:
         return FusionResult(stamp_ns, result_tracks, reports)
 
     def _remember(self, beacon: str, tid: int, cost: float, stamp_ns: int) -> float:
-        """The pair's cost, or the faded worst of its past if that was decisively against it."""
+        """
+        The pair's cost, or the faded worst of its past if that was decisively against it.
+
+        The faded cost stays positive, and a positive cost never beats 'not tracked': a pair
+        once decisively against is not matched again on that track. Forgetting it once it had
+        faded below match_llr named a wrong worker (bench_fusion_sim backhoe_swing, seeds none
+        11 12: precision 1.000 -> 0.926, one flip, no accuracy gained).
+        """
         tau = self.cfg.contradiction_memory_s
         if tau <= 0.0:
             return cost
@@ -745,11 +752,6 @@ class IdentityFusion:
             prev[0] * math.exp(-(stamp_ns - prev[1]) * 1e-9 / tau))
         if cost > past and cost >= self.cfg.match_llr:
             self._contra[key] = (cost, stamp_ns)
-            return cost
-        if prev is not None and past < self.cfg.match_llr:
-            # Faded below decisive: forgotten. A faded cost never reaches 0, and any positive
-            # cost loses to 'not tracked', so kept it would bar the pair for the track's life.
-            del self._contra[key]
             return cost
         return max(cost, past)
 
