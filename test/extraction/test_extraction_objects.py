@@ -241,7 +241,9 @@ def test_from_a_low_scanner_a_far_crouching_person_hit_at_the_hips_is_a_worker()
     cfg = ExtractionConfig(ground=GroundConfig(sensor_height_m=1.3))
     far = worker(0.0, 15.0, crouch=True)
     W = contract.CLASS_WORKER
-    assert W in _class_near([far], far, cfg, sensor_height_m=1.3)
+    # ISO 16001's rule, 9 revolutions of 10 (one revolution's noise puts the hips' ring under
+    # the least height: other)
+    assert _class_near([far], far, cfg, revs=10, sensor_height_m=1.3).count(W) >= 9
     # Close by, where the next laser passes at 0.6 m, a box as low is not a person.
     low = Box(0.0, 8.0, 0.5, 0.5, 0.55, kind='box')
     assert W not in _class_near([low], low, cfg, sensor_height_m=1.3)

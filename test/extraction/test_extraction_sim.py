@@ -41,7 +41,7 @@ def test_ground_precision_and_recall_exceed_095_on_a_sloped_site_with_a_pit() ->
     assert s.ground_precision() >= 0.95 and s.ground_recall() >= 0.95, s.summary()
 
 
-@pytest.mark.xfail(strict=False, reason=(
+@pytest.mark.xfail(strict=True, reason=(
     'short of target: recall 0.967 (precision 1.0, ground 0.997/0.990): w4 under the '
     'deck overhang merged with the machine, and once at 11.6 m with 17 points'))
 def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
@@ -52,7 +52,7 @@ def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     assert s.ground_precision() >= 0.95 and s.ground_recall() >= 0.95, s.summary()
 
 
-@pytest.mark.xfail(strict=False, reason=(
+@pytest.mark.xfail(strict=True, reason=(
     'short of target: recall 0.967, precision 0.968 (w4 passes under the deck overhang, '
     'which is nearer the sensor than he is: his legs touch the tracks, merged with the '
     'machine; w2 walking down into the pit shows only his head at terrain level; 2 machine '
@@ -107,7 +107,7 @@ def test_crouching_and_sitting_workers_within_10_m_have_recall_095(posture: str)
     assert s.low_recall() >= 0.95, (s.summary(), s.missed)
 
 
-@pytest.mark.xfail(strict=False, reason=(
+@pytest.mark.xfail(strict=True, reason=(
     'with a level roof mount the bucket returns >= 20 points in 9% of the revolutions '
     '(>= 5 in 15%); where it is, it is one cluster with the arm and the boom (the optional '
     'front split, MachineConfig.front_half_width_m, is not yet accurate enough)'))
