@@ -9,9 +9,7 @@ the scenario's own machine and static objects (so the machine's own shadow and t
 but without the scenario's workers, and the extraction core processes them, configured as the
 eval's graph configures the extraction node for this scenario (sensor height, on-machine mount,
 background mode: :func:`ros_cw_safety.evaluation.runner.scenario_parameters`), after
-``warmup`` revolutions of the empty scene (so its background is learned without the bodies:
-60, longer than the static map's ``static_after_s`` of 5 s, so site structure is background
-as in the running graph; a scanner on the machine gets its pose in ``odom`` like the graph's);
+``warmup`` revolutions of the empty scene (so its background is learned without the bodies);
 the point counts as detected when a worker candidate lies within ``match_radius_m`` of the
 body in at least ``required_rate`` of the revolutions (ISO 16001: 9 of 10).
 
@@ -225,7 +223,7 @@ def summary(result: Mapping[str, Any], targets_m: Mapping[str, float] = TARGET_M
 def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 21)),
                    step_deg: float = 15.0, revolutions: int = 10, required_rate: float = 0.9,
                    match_radius_m: float = 0.5, t_s: float = 0.0,
-                   extraction_parameters: Mapping[str, Any] | None = None, warmup: int = 60,
+                   extraction_parameters: Mapping[str, Any] | None = None, warmup: int = 3,
                    bodies: Mapping[str, tuple[str, float]] = BODIES) -> dict[str, Any]:
     """
     The detection rate of each body at each grid point.
@@ -247,7 +245,7 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     except ModuleNotFoundError as err:
         raise DetectionZoneError(f'needs the simulator and the extraction core ({err})') from err
     from ros_cw_safety.evaluation.runner import _merge, scenario_parameters
-    from ros_cw_safety.evaluation.scorecard import _pose_rt, sensor_to_site
+    from ros_cw_safety.evaluation.scorecard import sensor_to_site
 
     scn = dataclasses.replace(load_scenario(scenario), workers=())
     sim = Simulator(scn)
@@ -257,22 +255,9 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     # The extractor's background/plane state after the empty scene; each group starts from it.
     sim.clear_test_bodies()
     warm = Extractor(cfg)
-    odom_from_site = None  # a scanner on the machine: poses in odom, as the graph's odometry
-
-    def sensor_pose(truth: Mapping[str, Any]) -> np.ndarray | None:
-        nonlocal odom_from_site
-        if cfg.background.mode != 'odometry':
-            return None
-        r, t = _pose_rt(truth['sensor_pose'])
-        m = np.eye(4)
-        m[:3, :3], m[:3, 3] = r, t
-        if odom_from_site is None:
-            odom_from_site = np.linalg.inv(m)
-        return odom_from_site @ m
-
     for n in range(n0, n0 + warmup):
         rev = sim.revolution_index(n)
-        warm.process(rev.points, rev.stamp_ns, sensor_pose(rev.truth))
+        warm.process(rev.points, rev.stamp_ns)
     n0 += warmup
     probe = sim.revolution_index(n0).truth
     mach = probe.get('machine')
@@ -317,7 +302,7 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                     rev = sim.revolution_index(n)
                     for k, cnt in _body_points(rev, placed).items():
                         npts[k] += cnt
-                    res = ext.process(rev.points, rev.stamp_ns, sensor_pose(rev.truth))
+                    res = ext.process(rev.points, rev.stamp_ns)
                     cand = res.candidates
                     if len(cand) == 0:
                         for k in placed:
