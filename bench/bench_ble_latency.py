@@ -63,7 +63,8 @@ def main() -> int:
             wait_until(lambda: len(msgs) - start >= args.n * 0.99, 10.0, 'the sightings')
             with probe._lock:
                 got = list(zip(probe.messages[contract.TOPIC_SIGHTINGS][start:],
-                               probe.receive_times[contract.TOPIC_SIGHTINGS][start:]))
+                               probe.receive_times[contract.TOPIC_SIGHTINGS][start:],
+                               strict=True))
             # Match each sighting to its datagram by order (one sender, one stream).
             stamp_lag, e2e = [], []
             mono_to_wall = time.time_ns() - time.monotonic_ns()

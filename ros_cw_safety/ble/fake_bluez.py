@@ -1,4 +1,4 @@
-"""
+r"""
 A fake ``org.bluez`` service on a private D-Bus, driven by beacon datagrams.
 
 It lets the *real* bleak BlueZ backend (and so the real ``ble_scanner`` node) run without a
@@ -512,7 +512,7 @@ async def _connect(address: str, timeout_s: float) -> MessageBus:
             return await MessageBus(bus_address=address).connect()
         except (OSError, ConnectionError, EOFError) as err:
             if time.monotonic() > deadline:
-                raise SystemExit(f'fake_bluez: cannot connect to D-Bus {address}: {err}')
+                raise SystemExit(f'fake_bluez: cannot connect to D-Bus {address}: {err}') from err
             await asyncio.sleep(0.1)
 
 
