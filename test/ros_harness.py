@@ -189,9 +189,19 @@ class RosProbe:
             return list(self.messages[topic])
 
     def wait_for_subscribers(self, pub: Any, n: int = 1, timeout_s: float = 10.0) -> None:
-        """Wait until ``pub`` has matched ``n`` subscriptions."""
+        """
+        Wait until ``pub`` has matched ``n`` subscriptions, then for them to match it back.
+
+        Our side of a match is all a publisher can observe; a best-effort sample sent before
+        the subscriber has matched us is lost on its side (a node's first revolution never
+        arrived, CI). Both sides complete within milliseconds of each other, hence the short
+        settle (the replay's MATCH_SETTLE_S).
+        """
+        from ros_cw_safety.bag.replay_command import MATCH_SETTLE_S
+
         self.wait_for(lambda: pub.get_subscription_count() >= n, timeout_s,
                       f'{n} subscriber(s) on {pub.topic_name}')
+        time.sleep(MATCH_SETTLE_S)
 
     def close(self) -> None:
         """Shut the participant down."""
