@@ -51,6 +51,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from ros_cw_safety.evaluation.scorecard import IdentityTally
 from ros_cw_safety.sim import Simulator, load_scenario
 from ros_cw_safety.sim import beacons as B
 from scipy.optimize import linear_sum_assignment
@@ -122,9 +123,7 @@ def run(data: dict, sights: list, spec, variant: str, llr: float, coast_s: float
     next_id = 1
     tracked: set[str] = set()
     k = 0
-    first_seen, first_right, last_obs, coobs = {}, {}, {}, {}
-    n = ok = matched = matched_ok = 0
-    named = 0.0
+    tally = IdentityTally(15.0, 0.1)  # the scorecard's own counting
     for stamp, _antenna, workers in revs:
         t_rev = (stamp - T0_NS) * 1e-9
         # tracks as bench_fusion_sim makes them (the tracked set before this revolution's
@@ -182,27 +181,11 @@ def run(data: dict, sights: list, spec, variant: str, llr: float, coast_s: float
             if oid not in track_of:
                 continue
             tid = track_of[oid]
-            carried = label.get(oid, '')
-            if not wid:
-                named += 0.1 if carried else 0.0
-                continue
-            first_seen.setdefault(oid, stamp)
-            last_obs[oid] = stamp
-            right = carried == wid
-            if right:
-                first_right.setdefault(oid, stamp)
-            co = coobs[(oid, tid)] = coobs.get((oid, tid), 0.0) + 0.1
-            if co >= 15.0:
-                n += 1
-                ok += right
-                matched += bool(carried)
-                matched_ok += right
-    ttfc = {w: (first_right[w] - first_seen[w]) * 1e-9 for w in first_right}
-    ttfc.update({w: (last_obs[w] - first_seen[w]) * 1e-9 + 0.1 for w in first_seen
-                 if w not in first_right})
-    return {'accuracy': ok / n if n else float('nan'),
-            'precision': matched_ok / matched if matched else float('nan'),
-            'ttfc': ttfc, 'named': named}
+            tally.add(stamp, oid, tid, label.get(oid, ''), wid or '')
+    t = tally
+    return {'accuracy': t.ok / t.n if t.n else float('nan'),
+            'precision': t.matched_ok / t.matched if t.matched else float('nan'),
+            'ttfc': t.time_to_first_correct_s(), 'named': t.untagged_labelled_s}
 
 
 def assign(ll: np.ndarray, free: np.ndarray, heard: np.ndarray, beacons: list[str],

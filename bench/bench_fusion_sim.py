@@ -33,6 +33,7 @@ from ros_cw_safety import contract
 from ros_cw_safety.ble.ranging import RangingConfig
 from ros_cw_safety.ble.registry import WorkerRegistry
 from ros_cw_safety.ble.sightings import SightingProcessor
+from ros_cw_safety.evaluation.scorecard import IdentityTally
 from ros_cw_safety.fusion.identity import FusionConfig, IdentityFusion, TrackObs
 from ros_cw_safety.rosenv import config_dir
 from ros_cw_safety.sim import Simulator, load_scenario
@@ -81,14 +82,7 @@ def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
     next_id = 1
     track_of: dict[str, int] = {}
     last_seen: dict[str, tuple[int, float, float]] = {}
-    first_seen: dict[str, int] = {}
-    first_right: dict[str, int] = {}
-    last_obs: dict[str, int] = {}
-    last_label: dict[str, str] = {}
-    coobserved: dict[tuple[str, int], float] = {}  # (worker, track) -> seconds together
-    n = ok = matched = matched_ok = flips = n_seen = ok_seen = 0
-    untagged_named_s = 0.0
-    wrong: dict[str, float] = {}
+    tally = IdentityTally(15.0, 0.1)  # the scorecard's own counting
     secs = 0.0
     for stamp, antenna, workers in data['revs']:
         while k < len(adverts) and adverts[k]['stamp_ns'] <= stamp:
@@ -123,38 +117,15 @@ def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
             carried = (ident.worker.worker_id if ident.status == contract.IDENTITY_MATCHED
                        and ident.worker else '')
             wid, beacon = truth[oid]
-            if not beacon or not wid:
-                untagged_named_s += 0.1 if carried else 0.0
-                continue
-            first_seen.setdefault(oid, stamp)
-            last_obs[oid] = stamp
-            right = carried == wid
-            if right:
-                first_right.setdefault(oid, stamp)
-            if carried and not right:
-                wrong[f'{wid}->{carried}'] = wrong.get(f'{wid}->{carried}', 0.0) + 0.1
-            if carried:
-                if last_label.get(oid) and last_label[oid] != carried:
-                    flips += 1
-                last_label[oid] = carried
-            co = coobserved[(oid, tid)] = coobserved.get((oid, tid), 0.0) + 0.1
-            if co >= 15.0:
-                n += 1
-                ok += right
-                matched += bool(carried)
-                matched_ok += right
-            if (stamp - first_seen[oid]) * 1e-9 >= 15.0:
-                n_seen += 1
-                ok_seen += right
-    ttfc = {w: (first_right[w] - first_seen[w]) * 1e-9 for w in first_right}
-    ttfc.update({w: (last_obs[w] - first_seen[w]) * 1e-9 + 0.1 for w in first_seen
-                 if w not in first_right})
-    return {'accuracy': ok / n if n else float('nan'),
-            'accuracy_after_first_seen': ok_seen / n_seen if n_seen else float('nan'),
-            'precision': matched_ok / matched if matched else float('nan'),
-            'ttfc': ttfc, 'flips': flips, 'untagged_named_s': untagged_named_s,
-            'wrong_s': {k: round(v, 1) for k, v in wrong.items()},
-            'never': sorted(w for w in first_seen if w not in first_right),
+            tally.add(stamp, oid, tid, carried, wid if beacon else '')
+    t = tally
+    return {'accuracy': t.ok / t.n if t.n else float('nan'),
+            'accuracy_after_first_seen': t.ok_seen / t.n_seen if t.n_seen else float('nan'),
+            'precision': t.matched_ok / t.matched if t.matched else float('nan'),
+            'ttfc': t.time_to_first_correct_s(), 'flips': t.flips,
+            'untagged_named_s': t.untagged_labelled_s,
+            'wrong_s': {f'{w}->{c}': round(v, 1) for (w, c), v in t.wrong_s.items()},
+            'never': t.never_correct(),
             'update_ms': 1e3 * secs / max(1, len(data['revs']))}
 
 

@@ -559,22 +559,81 @@ def score_mot(truth: Truth, gt: _GroundTruth, rec: Recording,
     return out, assoc
 
 
+class IdentityTally:
+    """
+    Identity labels judged as issue 7 defines them, one (worker, track) observation at a time.
+
+    The scorecard and the fusion benches (bench/bench_fusion_sim.py, bench_fusion_bound.py)
+    count with this one tally. A label is judged once its track and the worker's beacon were
+    seen together for ``warmup_s`` (a new track after an occlusion starts again); wall time
+    since the worker was first seen is the older figure (``accuracy_after_first_seen``).
+    """
+
+    def __init__(self, warmup_s: float, period_s: float) -> None:
+        self.warmup_s = warmup_s
+        self.period_s = period_s
+        self.first_seen: dict[str, int] = {}  # worker -> first stamp tracked (tagged)
+        self.first_right: dict[str, int] = {}
+        self.last_seen: dict[str, int] = {}
+        self._last_label: dict[str, str] = {}
+        self._coobserved: dict[tuple[str, Any], float] = {}  # (worker, track) -> seconds
+        self.n = self.ok = self.n_all = self.ok_all = self.n_seen = self.ok_seen = 0
+        self.labelled = self.labelled_ok = self.matched = self.matched_ok = self.flips = 0
+        self.untagged_labelled_s = 0.0
+        self.wrong_s: dict[tuple[str, str], float] = {}  # (true id, carried id) -> seconds
+
+    def add(self, stamp_ns: int, worker: str, track: Any, carried: str, true_id: str) -> None:
+        """
+        One revolution of ``worker`` on ``track`` carrying ``carried`` ('' for no name).
+
+        ``true_id`` is '' for a person without a tag: any name on it is a wrong name.
+        """
+        dt = self.period_s
+        if not true_id:
+            self.untagged_labelled_s += dt if carried else 0.0
+            return
+        first = self.first_seen.setdefault(worker, stamp_ns)
+        self.last_seen[worker] = stamp_ns
+        right = carried == true_id
+        if right:
+            self.first_right.setdefault(worker, stamp_ns)
+        elif carried:
+            self.wrong_s[(true_id, carried)] = self.wrong_s.get((true_id, carried), 0.0) + dt
+        self.n_all += 1
+        self.ok_all += right
+        if carried:
+            self.labelled += 1
+            self.labelled_ok += right
+            if self._last_label.get(worker) and self._last_label[worker] != carried:
+                self.flips += 1
+            self._last_label[worker] = carried
+        co = self._coobserved[(worker, track)] = self._coobserved.get((worker, track), 0.0) + dt
+        if co >= self.warmup_s:
+            self.n += 1
+            self.ok += right
+            self.matched += bool(carried)
+            self.matched_ok += right
+        if (stamp_ns - first) / 1e9 >= self.warmup_s:
+            self.n_seen += 1
+            self.ok_seen += right
+
+    def time_to_first_correct_s(self) -> dict[str, float]:
+        """Per worker; one never labelled right counts with its whole observed time."""
+        out = {w: (self.first_right[w] - self.first_seen[w]) / 1e9 for w in self.first_right}
+        out.update({w: (self.last_seen[w] - self.first_seen[w]) / 1e9 + self.period_s
+                    for w in self.first_seen if w not in self.first_right})
+        return out
+
+    def never_correct(self) -> list[str]:
+        """Workers never labelled right."""
+        return sorted(w for w in self.first_seen if w not in self.first_right)
+
+
 def score_identity(truth: Truth, gt: _GroundTruth, rec: Recording, assoc: _Association,
                    cfg: ScoreConfig) -> dict:
     """Identity labels on the tracks matched to ground-truth workers (MOT association)."""
     per_rev = _per_revolution(truth, rec.topic(T_IDENTIFIED))
-    dt_s = truth.period_ns / 1e9
-    first_seen: dict[str, int] = {}  # worker -> first stamp co-observed (tracked, tagged)
-    first_right: dict[str, int] = {}
-    last_seen: dict[str, int] = {}
-    last_label: dict[str, str] = {}
-    # (worker, track) -> seconds co-observed: a label is judged once its track and the
-    # worker's beacon were seen together for identity_warmup_s (the issue's definition); a
-    # new track after an occlusion starts again, wall time since first sight does not count.
-    coobserved: dict[tuple[str, int], float] = {}
-    n = ok = n_all = ok_all = labelled = labelled_ok = n_seen = ok_seen = 0
-    flips = 0
-    untagged_labelled_s = 0.0
+    tally = IdentityTally(cfg.identity_warmup_s, truth.period_ns / 1e9)
     for i in sorted(assoc.frames):
         stamp = int(truth.revolutions[i]['stamp_ns'])
         msg = per_rev.get(i)
@@ -587,46 +646,22 @@ def score_identity(truth: Truth, gt: _GroundTruth, rec: Recording, assoc: _Assoc
             lab = labels.get(hid, {})
             carried = (str(lab.get('worker_id', ''))
                        if lab.get('identity') == c.IDENTITY_MATCHED else '')
-            true_id = str(o.get('worker_id') or '')
-            if not o.get('beacon') or not true_id:
-                untagged_labelled_s += dt_s if carried else 0.0
-                continue
-            first_seen.setdefault(oid, stamp)
-            last_seen[oid] = stamp
-            right = carried == true_id
-            if right:
-                first_right.setdefault(oid, stamp)
-            n_all += 1
-            ok_all += right
-            if carried:
-                labelled += 1
-                labelled_ok += right
-                if last_label.get(oid) and last_label[oid] != carried:
-                    flips += 1
-                last_label[oid] = carried
-            co = coobserved[(oid, hid)] = coobserved.get((oid, hid), 0.0) + dt_s
-            if co >= cfg.identity_warmup_s:
-                n += 1
-                ok += right
-            if (stamp - first_seen[oid]) / 1e9 >= cfg.identity_warmup_s:
-                n_seen += 1
-                ok_seen += right
-    ttfc = [(first_right[w] - first_seen[w]) / 1e9 for w in first_right]
-    # A worker never labelled right counts with its whole observed time (a lower bound).
-    never = [w for w in first_seen if w not in first_right]
-    ttfc_all = ttfc + [(last_seen[w] - first_seen[w]) / 1e9 + dt_s for w in never]
+            true_id = str(o.get('worker_id') or '') if o.get('beacon') else ''
+            tally.add(stamp, oid, hid, carried, true_id)
+    ttfc = tally.time_to_first_correct_s()
     return {
-        'accuracy': _ratio(ok, n),
-        'time_to_first_correct_s_median': float(np.median(ttfc_all)) if ttfc_all else None,
-        'accuracy_including_warmup': _ratio(ok_all, n_all),
+        'accuracy': _ratio(tally.ok, tally.n),
+        'time_to_first_correct_s_median': (float(np.median(list(ttfc.values()))) if ttfc
+                                           else None),
+        'accuracy_including_warmup': _ratio(tally.ok_all, tally.n_all),
         # the former definition: every revolution from identity_warmup_s after the worker
         # was first tracked, whichever track carries it then
-        'accuracy_after_first_seen': _ratio(ok_seen, n_seen),
-        'label_precision': _ratio(labelled_ok, labelled),
-        'label_flips': flips,
-        'workers_scored': len(first_seen),
-        'workers_never_correct': len(never),
-        'untagged_labelled_s': untagged_labelled_s,
+        'accuracy_after_first_seen': _ratio(tally.ok_seen, tally.n_seen),
+        'label_precision': _ratio(tally.labelled_ok, tally.labelled),
+        'label_flips': tally.flips,
+        'workers_scored': len(tally.first_seen),
+        'workers_never_correct': len(tally.never_correct()),
+        'untagged_labelled_s': tally.untagged_labelled_s,
         'warmup_s': cfg.identity_warmup_s,
     }
 
