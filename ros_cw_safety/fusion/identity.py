@@ -145,9 +145,10 @@ class FusionConfig:
     handoff_speed_mps: float = field(default=1.5, metadata=meta(
         'Walking speed an occluded worker may have covered distance at since the track ended.',
         min=0.0))
-    handoff_coast_s: float = field(default=4.0, metadata=meta(
+    handoff_coast_s: float = field(default=3.0, metadata=meta(
         'Time before its end that a track may already have been coasting unseen (the '
-        "tracker's occlusion hold): added to the gap of a hand-off.", min=0.0))
+        "tracker's occlusion hold, tracking occlusion_hold_s): added to the gap of a "
+        'hand-off.', min=0.0))
     switch_hold_s: float = field(default=5.0, metadata=meta(
         'After a match ends, neither its track nor its beacon is MATCHED to another partner '
         'for this long (a label change always passes through AMBIGUOUS).', min=0.0))
@@ -777,8 +778,9 @@ class IdentityFusion:
                 gap_s = max(t_born - t_lost, 0) * 1e-9 + cfg.handoff_coast_s
                 reach = cfg.handoff_radius_m + cfg.handoff_speed_mps * gap_s
                 if math.hypot(x - lx, y - ly) <= reach:
-                    self._handoff[(b, tid)] = cfg.handoff_llr * max(
-                        0.0, 1.0 - (t_born - t_lost) / lost_ns)
+                    # born before the loss (an id switch): the full prior, never more
+                    self._handoff[(b, tid)] = cfg.handoff_llr * min(1.0, max(
+                        0.0, 1.0 - (t_born - t_lost) / lost_ns))
         live = set(self._born)
         self._handoff_seen = {k for k in self._handoff_seen if k[1] in live}
 
