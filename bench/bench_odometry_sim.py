@@ -39,7 +39,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ros_cw_safety.odometry import LidarOdometry, OdometryConfig  # noqa: E402
-from sim_revolutions import load_revolutions  # noqa: E402
+from sim_revolutions import config_overrides, load_revolutions  # noqa: E402
 
 MOVER_CLASSES = ('worker', 'bucket', 'machine')
 
@@ -56,17 +56,6 @@ def pose_matrix(p: dict) -> np.ndarray:
 def yaw_of(m: np.ndarray) -> float:
     """Yaw (rad) of a 4x4 pose."""
     return math.atan2(m[1, 0], m[0, 0])
-
-
-def parse_sets(items: list[str]) -> dict:
-    """``key=value`` overrides of OdometryConfig, typed by the field's default."""
-    fields = {f.name: f for f in dataclasses.fields(OdometryConfig)}
-    out = {}
-    for item in items:
-        k, v = item.split('=', 1)
-        t = type(fields[k].default)
-        out[k] = (v.lower() in ('1', 'true', 'yes')) if t is bool else t(v)
-    return out
 
 
 def truth_track(revs) -> tuple[list[np.ndarray], np.ndarray]:
@@ -160,7 +149,8 @@ def main() -> int:
     ap.add_argument('--revolutions', type=int, default=None, help='default: the whole scene')
     ap.add_argument('--seed', type=int, default=0)
     args = ap.parse_args()
-    cfg = OdometryConfig(**{'max_num_threads': args.threads, **parse_sets(args.set)})
+    cfg = OdometryConfig(**{'max_num_threads': args.threads,
+                            **config_overrides(OdometryConfig, args.set)})
     print(f'load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}; '
           f'config: {dataclasses.asdict(cfg)}', flush=True)
     for scene in args.scene:

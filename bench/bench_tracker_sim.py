@@ -56,18 +56,12 @@ from ros_cw_safety.extraction import ExtractionConfig, Extractor  # noqa: E402
 from ros_cw_safety.odometry import LidarOdometry, OdometryConfig  # noqa: E402
 from ros_cw_safety.tracking import Tracker, TrackerConfig  # noqa: E402
 from ros_cw_safety.tracking.tracker import fractional_twist  # noqa: E402
-from sim_revolutions import cache_key, load_revolutions, scenario_path  # noqa: E402
-
-
-def tracker_sets(items: list[str]) -> dict:
-    """``key=value`` overrides of TrackerConfig, typed by the field's default."""
-    fields = {f.name: f for f in dataclasses.fields(TrackerConfig)}
-    out = {}
-    for item in items:
-        k, v = item.split('=', 1)
-        t = type(fields[k].default)
-        out[k] = (v.lower() in ('1', 'true', 'yes')) if t is bool else t(v)
-    return out
+from sim_revolutions import (  # noqa: E402
+    cache_key,
+    config_overrides,
+    load_revolutions,
+    scenario_path,
+)
 
 
 def truth_poses(revs) -> tuple[list[np.ndarray], list[np.ndarray]]:
@@ -248,7 +242,7 @@ def main() -> int:
                     help='reuse candidates cached by an earlier run (tracker tuning; stale '
                          'once the extraction changes)')
     args = ap.parse_args()
-    cfg = TrackerConfig(**tracker_sets(args.set))
+    cfg = TrackerConfig(**config_overrides(TrackerConfig, args.set))
     if args.breakdown:  # the scorecard scores confirmed tracks only; the breakdown needs all
         cfg = dataclasses.replace(cfg, report_tentative=True)
     print(f'load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}; tracker overrides '

@@ -10,6 +10,7 @@ scenario invalidates it. Cache directory: $CW_SIM_CACHE or /tmp/cw_sim_cache.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -18,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from ros_cw_safety import sim as sim_package
 from ros_cw_safety.sim import Simulator, load_scenario
 from ros_cw_safety.sim.scenario import SCENARIO_DIR
 
@@ -44,10 +46,23 @@ def scenario_path(name: str) -> Path:
 
 
 def cache_key(name: str, seed: int = 0, t0_ns: int = 1_700_000_000_000_000_000) -> str:
-    """Key of a scenario's cached revolutions: its file's content, the seed and t0."""
+    """Key of a scenario's cached revolutions: its file, the simulator's code, seed and t0."""
     path = scenario_path(name)
-    digest = hashlib.sha1(path.read_bytes() + json.dumps([seed, t0_ns]).encode()).hexdigest()
-    return f'{path.stem}_{digest[:12]}'
+    h = hashlib.sha1(path.read_bytes() + json.dumps([seed, t0_ns]).encode())
+    for f in sorted((Path(sim_package.__file__).parent).glob('*.py')):
+        h.update(f.read_bytes())  # a changed simulator must not serve old revolutions
+    return f'{path.stem}_{h.hexdigest()[:12]}'
+
+
+def config_overrides(config_class: type, items: list[str]) -> dict:
+    """``key=value`` overrides of a config dataclass, typed by each field's default."""
+    fields = {f.name: f for f in dataclasses.fields(config_class)}
+    out = {}
+    for item in items:
+        k, v = item.split('=', 1)
+        t = type(fields[k].default)
+        out[k] = (v.lower() in ('1', 'true', 'yes')) if t is bool else t(v)
+    return out
 
 
 def load_revolutions(name: str, seed: int = 0, n: int | None = None,
