@@ -28,8 +28,14 @@ agent memory as above.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from ros_cw_safety.extraction.config import BackgroundConfig
+
+# The nine ground columns round a column (mark_agents).
+_AROUND_X = np.repeat(np.arange(-1, 2), 3)
+_AROUND_Y = np.tile(np.arange(-1, 2), 3)
 
 
 class StaticMap:
@@ -66,44 +72,52 @@ class StaticMap:
         self._small = np.zeros(0, dtype=np.int64)
         self._t0_ns = self._prev_ns = None
 
-    def _index(self, xyz_odom: np.ndarray) -> np.ndarray:
+    def locate(self, xyz_odom: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """
+        Voxel and ground column (N,) int64 of points (N, 3) in odom (-1: outside the map).
+
+        The ``*_at`` methods take these, so that a revolution's points are located once for
+        all the questions asked of the map.
+        """
         v = self.cfg.voxel_size_m
-        half_xy = self._nxy // 2
-        half_z = self._nz // 2
-        ix = np.floor(xyz_odom[:, 0] / v).astype(np.int64) + half_xy
-        iy = np.floor(xyz_odom[:, 1] / v).astype(np.int64) + half_xy
-        iz = np.floor(xyz_odom[:, 2] / v).astype(np.int64) + half_z
-        inside = ((ix >= 0) & (ix < self._nxy) & (iy >= 0) & (iy < self._nxy)
-                  & (iz >= 0) & (iz < self._nz))
-        return np.where(inside, (ix * self._nxy + iy) * self._nz + iz, -1)
+        nxy, nz = self._nxy, self._nz
+        ix = np.floor(xyz_odom[:, 0] / v).astype(np.int64) + nxy // 2
+        iy = np.floor(xyz_odom[:, 1] / v).astype(np.int64) + nxy // 2
+        iz = np.floor(xyz_odom[:, 2] / v).astype(np.int64) + nz // 2
+        inside = (ix >= 0) & (ix < nxy) & (iy >= 0) & (iy < nxy)
+        col = np.where(inside, ix * nxy + iy, -1)
+        inside &= (iz >= 0) & (iz < nz)
+        return np.where(inside, col * nz + iz, -1), col
+
+    def _index(self, xyz_odom: np.ndarray) -> np.ndarray:
+        return self.locate(xyz_odom)[0]
 
     def _column(self, xyz_odom: np.ndarray) -> np.ndarray:
-        v = self.cfg.voxel_size_m
-        half = self._nxy // 2
-        ix = np.floor(xyz_odom[:, 0] / v).astype(np.int64) + half
-        iy = np.floor(xyz_odom[:, 1] / v).astype(np.int64) + half
-        inside = (ix >= 0) & (ix < self._nxy) & (iy >= 0) & (iy < self._nxy)
-        return np.where(inside, ix * self._nxy + iy, -1)
+        return self.locate(xyz_odom)[1]
 
     def mark_agents(self, xyz_odom: np.ndarray, stamp_ns: int) -> None:
         """Remember that confident workers (points (N, 3) in odom) stand here now."""
-        col = self._column(xyz_odom)
+        self.mark_agents_at(self._column(xyz_odom), stamp_ns)
+
+    def mark_agents_at(self, col: np.ndarray, stamp_ns: int) -> None:
+        """:meth:`mark_agents` for the ground columns of the points (see :meth:`locate`)."""
         col = col[col >= 0]
         if col.size == 0:
             return
-        # The columns around too: a person's footprint shifts as he crouches or turns.
+        # The columns around too: a person's footprint shifts as he crouches or turns. All
+        # nine offsets at once (every one is written the same time).
         n = self._nxy
-        ix, iy = col // n, col % n
-        now = self._now_s(stamp_ns)
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                jx, jy = ix + dx, iy + dy
-                ok = (jx >= 0) & (jx < n) & (jy >= 0) & (jy < n)
-                self._agent_s[jx[ok] * n + jy[ok]] = now
+        jx = (col // n)[:, None] + _AROUND_X
+        jy = (col % n)[:, None] + _AROUND_Y
+        ok = (jx >= 0) & (jx < n) & (jy >= 0) & (jy < n)
+        self._agent_s[(jx * n + jy)[ok]] = self._now_s(stamp_ns)
 
     def agent_recent(self, xyz_odom: np.ndarray, stamp_ns: int) -> np.ndarray:
         """Per point (N,) bool: a confident worker stood on its column within agent_memory_s."""
-        col = self._column(xyz_odom)
+        return self.agent_recent_at(self._column(xyz_odom), stamp_ns)
+
+    def agent_recent_at(self, col: np.ndarray, stamp_ns: int) -> np.ndarray:
+        """:meth:`agent_recent` for the ground columns of the points (see :meth:`locate`)."""
         out = np.zeros(col.shape[0], dtype=bool)
         ok = col >= 0
         out[ok] = self._now_s(stamp_ns) - self._agent_s[col[ok]] <= self.cfg.agent_memory_s
@@ -116,8 +130,11 @@ class StaticMap:
 
     def track_small(self, xyz_odom: np.ndarray) -> None:
         """Keep the voxels of these points (a small static-looking object) occlusion-aware."""
-        idx = self._index(xyz_odom)
-        self._small = np.union1d(self._small, idx[idx >= 0])
+        self.track_small_at(self._index(xyz_odom))
+
+    def track_small_at(self, vox: np.ndarray) -> None:
+        """:meth:`track_small` for the voxels of the points (see :meth:`locate`)."""
+        self._small = np.union1d(self._small, vox[vox >= 0])
 
     def hold_occluded(self, range_image_m: np.ndarray, pose: np.ndarray | None,
                       stamp_ns: int) -> None:
@@ -129,6 +146,17 @@ class StaticMap:
         return from well in front of it is hidden (a worker walking past a cone): its
         occupancy is held instead of decaying. Voxels not hit for ``3 x time_constant_s``
         are dropped from the tracking.
+        """
+        self.hold_occluded_at(lambda r, c: range_image_m[r, c], range_image_m.shape[1], pose,
+                              stamp_ns)
+
+    def hold_occluded_at(self, range_at: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                         width: int, pose: np.ndarray | None, stamp_ns: int) -> None:
+        """
+        :meth:`hold_occluded` with the range image as ``range_at(rows, cols)``.
+
+        The range at the pixels asked (``width`` columns; inf where no return): only the few
+        pixels round the tracked voxels are looked at, not the whole image built.
         """
         if self._small.size == 0:
             return
@@ -148,15 +176,14 @@ class StaticMap:
         if pose is not None:
             c = (c - pose[:3, 3]) @ pose[:3, :3]
         r = np.linalg.norm(c, axis=1)
-        w = range_image_m.shape[1]
+        w = width
         col = ((np.arctan2(c[:, 1], c[:, 0]) * (w / (2.0 * np.pi))).astype(np.int64)) % w
         elev = np.degrees(np.arctan2(c[:, 2], np.hypot(c[:, 0], c[:, 1])))
         row = np.clip(np.round((elev + 15.0) / 2.0), 0, 15).astype(np.int64)
         # The voxel spans a few columns: hidden when the nearest return over them is well in
-        # front of it.
-        near = np.full(j.size, np.inf)
-        for dc in (-2, -1, 0, 1, 2):
-            near = np.minimum(near, range_image_m[row, (col + dc) % w])
+        # front of it (the five columns looked up at once).
+        cols = (col[:, None] + np.arange(-2, 3)) % w
+        near = range_at(np.broadcast_to(row[:, None], cols.shape), cols).min(axis=1)
         hidden = j[near < r - 2.0 * v]
         # Held: the time it was hidden does not count against it.
         self._last_s[hidden] = now
@@ -178,7 +205,10 @@ class StaticMap:
 
     def mark_thin(self, xyz_odom: np.ndarray, stamp_ns: int) -> None:
         """Remember one-ring hits (points (N, 3) in odom) of this revolution."""
-        col = self._column(xyz_odom)
+        self.mark_thin_at(self._column(xyz_odom), stamp_ns)
+
+    def mark_thin_at(self, col: np.ndarray, stamp_ns: int) -> None:
+        """:meth:`mark_thin` for the ground columns of the points (see :meth:`locate`)."""
         self._thin_s[col[col >= 0]] = self._now_s(stamp_ns)
 
     def on_thin_line(self, xy_odom: np.ndarray, stamp_ns: int) -> bool:
@@ -228,24 +258,30 @@ class StaticMap:
 
     def static_mask(self, xyz_odom: np.ndarray, stamp_ns: int) -> np.ndarray:
         """Per point (N,) bool: its voxel is static at ``stamp_ns``."""
-        idx = self._index(xyz_odom)
+        return self.static_mask_at(self._index(xyz_odom), stamp_ns)
+
+    def static_mask_at(self, vox: np.ndarray, stamp_ns: int) -> np.ndarray:
+        """:meth:`static_mask` for the voxels of the points (see :meth:`locate`)."""
         now = self._now_s(stamp_ns)
-        inside = idx >= 0
-        out = np.zeros(idx.shape[0], dtype=bool)
-        j = idx[inside]
+        inside = vox >= 0
+        out = np.zeros(vox.shape[0], dtype=bool)
+        j = vox[inside]
         score = self._score[j] * np.exp(-(now - self._last_s[j]) / self.cfg.time_constant_s)
         out[inside] = score >= self.threshold_s
         return out
 
     def update(self, xyz_odom: np.ndarray, stamp_ns: int) -> None:
         """Add one revolution's occupied voxels (points (N, 3) in odom)."""
+        self.update_at(self._index(xyz_odom), stamp_ns)
+
+    def update_at(self, vox: np.ndarray, stamp_ns: int) -> None:
+        """:meth:`update` for the voxels of the points (see :meth:`locate`)."""
         now = self._now_s(stamp_ns)
         dt = 0.1 if self._prev_ns is None else (stamp_ns - self._prev_ns) * 1e-9
         self._prev_ns = stamp_ns
         dt = float(np.clip(dt, 0.01, self.cfg.max_gap_s))
-        idx = self._index(xyz_odom)
         # Duplicates write the same value: no np.unique needed.
-        j = idx[idx >= 0]
+        j = vox[vox >= 0]
         decay = np.exp(-(now - self._last_s[j]) / self.cfg.time_constant_s)
         self._score[j] = self._score[j] * decay + dt
         self._last_s[j] = now

@@ -124,30 +124,49 @@ class PolarGrid:
         self.neighbours = (np.minimum(ring + 1, self.rings - 1) * s + sec,
                            np.maximum(ring - 1, 0) * s + sec,
                            ring * s + (sec + 1) % s, ring * s + (sec - 1) % s)
-        # _fill's neighbours: same ring either side, one ring in/out, two sectors either side.
-        nbs = []
-        for dr, ds in ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2)):
-            r2 = ring - dr
-            nbs.append(np.where((r2 >= 0) & (r2 < self.rings), r2 * s + (sec - ds) % s,
-                                self.n_cells))
-        self.fill_neighbours = np.stack(nbs)
-        # Ring look-up table (searchsorted over the edges is 20x slower per point): bins of
-        # half the narrowest ring hold at most one edge, so the bin's ring, corrected by one
-        # comparison either way, is the exact ring.
+        self.neighbour_table = np.stack(self.neighbours)
+        # Cells in sector-major order (for _fill): position and each sector's first position.
+        self.sector_major_pos = np.arange(self.n_cells)
+        self.sector_major_first = (self.sector_major_pos // self.rings) * self.rings
+        # Ring look-up table (searchsorted over the edges is 20x slower per point). When every
+        # edge is a multiple of a power of two q (the default edges: of 0.5 m), range / q is
+        # exact and each bin of q lies inside one ring: one gather is the exact ring.
+        # Otherwise bins of half the narrowest ring hold at most one edge, so the bin's ring,
+        # corrected by one comparison either way, is the exact ring.
         e = self.edges
+        e64 = e.astype(np.float64)
+        self._exact_q = None
+        for k in range(6, -11, -1):
+            q = 2.0 ** k
+            if np.all(np.mod(e64, q) == 0.0) and e64[-1] / q + 2 <= 1 << 16:
+                self._exact_q = q
+                break
         self._lo = np.concatenate([[-np.inf], e[1:-1]]).astype(np.float32)
         self._hi = np.concatenate([e[1:-1], [np.inf]]).astype(np.float32)
-        q = float(np.min(np.diff(e.astype(np.float64)))) / 2.0
+        q = self._exact_q or float(np.min(np.diff(e64))) / 2.0
         n_bins = int(np.ceil(float(e[-1]) / q)) + 2 if q > 0 else 1 << 30
         self._lut = None
         if n_bins <= 1 << 16:
             lower = (np.arange(n_bins) * q).astype(np.float32)
-            self._lut = np.clip(np.searchsorted(e, lower, side='right') - 1, 0,
-                                self.rings - 1).astype(np.int64)
+            ring = np.clip(np.searchsorted(e, lower, side='right') - 1, 0, self.rings - 1)
+            self._lut = ring.astype(np.int64)
+            self._lut32 = ring.astype(np.int32)
             self._inv_q = np.float32(1.0 / q)
+            # Ranges beyond the table (and NaN, by fmin) fall in its last bin: the last ring.
+            self._cap = np.float32((n_bins - 1) * q)
 
     def cells(self, range_xy: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
         """Cell (N,) int64 of points by horizontal range (>= 0) and azimuth (rad)."""
+        s = self.sectors
+        # Truncation towards zero, negative sectors wrapped (an add, not an integer modulo);
+        # int32 arithmetic (float to int64 conversion is three times slower).
+        sector = (azimuth * (s / (2.0 * np.pi))).astype(np.int32)
+        sector += (sector < 0) * np.int32(s)
+        if self._exact_q is not None:
+            ring = self._lut32[(np.fmin(range_xy, self._cap) * self._inv_q).astype(np.int32)]
+            ring *= np.int32(s)
+            ring += sector
+            return ring.astype(np.int64)
         if self._lut is None:
             ring = np.searchsorted(self.edges, range_xy, side='right').astype(np.int64) - 1
             np.clip(ring, 0, self.rings - 1, out=ring)
@@ -157,10 +176,7 @@ class PolarGrid:
             ring = self._lut[b]
             ring += range_xy >= self._hi[ring]
             ring -= range_xy < self._lo[ring]
-        # Truncation towards zero, negative sectors wrapped (an add, not an integer modulo).
-        sector = (azimuth * (self.sectors / (2.0 * np.pi))).astype(np.int64)
-        sector += (sector < 0) * self.sectors
-        return ring * self.sectors + sector
+        return ring * s + sector
 
     def cell_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Cell of horizontal positions."""
@@ -235,22 +251,22 @@ class GroundEstimator:
         n_valid = int(np.count_nonzero(valid))
         if n_valid < 3:
             return prior, False, 0
-        # A strided subset (the range image order spreads it over the whole revolution).
+        # A strided subset (the range image order spreads it over the whole revolution), as
+        # float64 columns: arithmetic along the 3-wide rows of an (n, 3) array is several
+        # times slower than on contiguous columns.
         stride = max(1, n_valid // (4 * cfg.ransac_sample_points))
         # np.take and index arrays: fancy/boolean row selection of (n, 3) is several x slower.
-        if n_valid == valid.shape[0]:
-            pts = xyz[::stride].astype(np.float64)
-        else:
-            pts = np.take(xyz, np.flatnonzero(valid)[::stride], axis=0).astype(np.float64)
-        band = np.take(pts, np.flatnonzero(np.abs(prior.height(pts)) < cfg.prior_band_m), axis=0)
-        if band.shape[0] < 20 and prior is not self._prior:
+        pts = xyz[::stride] if n_valid == valid.shape[0] else \
+            np.take(xyz, np.flatnonzero(valid)[::stride], axis=0)
+        cols = tuple(pts.T.astype(np.float64, order='C'))
+        band = self._band(cols, prior)
+        if band.size < 20 and prior is not self._prior:
             prior = self._prior
-            band = np.take(pts, np.flatnonzero(np.abs(prior.height(pts)) < cfg.prior_band_m),
-                           axis=0)
-        if band.shape[0] < 20:
+            band = self._band(cols, prior)
+        if band.size < 20:
             return prior, False, 0
-        step = max(1, band.shape[0] // cfg.ransac_sample_points)
-        sample = band[::step]
+        step = max(1, band.size // cfg.ransac_sample_points)
+        sample = tuple(c[band[::step]] for c in cols)
         step *= stride
         if self._refits_left > 0 and prior is self._plane and prior is not self._prior:
             # Between full MSAC rounds: the previous revolution's plane, refined by least
@@ -259,10 +275,12 @@ class GroundEstimator:
             if plane is not None and inl >= 0.7 * self._msac_inliers:
                 self._refits_left -= 1
                 return plane, True, inl * step
-        m = sample.shape[0]
+        sx, sy, sz = sample
+        m = sx.shape[0]
         k = cfg.ransac_iterations
         tri = self._rng.integers(0, m, size=(k, 3))
-        p0, p1, p2 = sample[tri[:, 0]], sample[tri[:, 1]], sample[tri[:, 2]]
+        pts = np.stack(sample, axis=1)
+        p0, p1, p2 = pts[tri[:, 0]], pts[tri[:, 1]], pts[tri[:, 2]]
         n = np.cross(p1 - p0, p2 - p0)
         norm = np.linalg.norm(n, axis=1)
         ok = norm > 1e-9
@@ -274,8 +292,7 @@ class GroundEstimator:
         n = np.vstack([n[ok], prior.normal[None, :]])
         d = -np.einsum('ij,ij->i', n, np.vstack([p0[ok], -prior.d * prior.normal[None, :]]))
         t2 = cfg.plane_inlier_m ** 2
-        res = (sample[:, 0:1] * n[:, 0] + sample[:, 1:2] * n[:, 1]
-               + sample[:, 2:3] * n[:, 2] + d)
+        res = sx[:, None] * n[:, 0] + sy[:, None] * n[:, 1] + sz[:, None] * n[:, 2] + d
         cost = np.minimum(res * res, t2).sum(axis=0)
         best = int(np.argmin(cost))
         plane, inliers = self._refine(sample, n[best], float(d[best]))
@@ -285,20 +302,30 @@ class GroundEstimator:
         self._refits_left = cfg.refit_revolutions
         return plane, True, inliers * step
 
-    def _refine(self, sample: np.ndarray, normal: np.ndarray,
+    def _band(self, cols: tuple[np.ndarray, ...], plane: Plane) -> np.ndarray:
+        """Indices of the points (float64 columns) within prior_band_m of ``plane``."""
+        n = plane.normal
+        h = cols[0] * n[0] + cols[1] * n[1] + cols[2] * n[2] + plane.d
+        return np.flatnonzero(np.abs(h) < self.cfg.prior_band_m)
+
+    def _refine(self, sample: tuple[np.ndarray, ...], normal: np.ndarray,
                 dd: float) -> tuple[Plane | None, int]:
         """Two least-squares (PCA) refits on the inliers; None when too few or too tilted."""
         cfg = self.cfg
+        sx, sy, sz = sample
         inliers = 0
+        prev = None
         for _ in range(2):
-            r = sample[:, 0] * normal[0] + sample[:, 1] * normal[1] + sample[:, 2] * normal[2] + dd
-            sel = np.take(sample, np.flatnonzero(np.abs(r) < cfg.plane_inlier_m), axis=0)
-            inliers = sel.shape[0]
-            if inliers < 10:
-                break
-            c = sel.mean(axis=0)
-            q = sel - c
-            _, v = np.linalg.eigh(q.T @ q)
+            r = sx * normal[0] + sy * normal[1] + sz * normal[2] + dd
+            sel = np.flatnonzero(np.abs(r) < cfg.plane_inlier_m)
+            inliers = sel.size
+            if inliers < 10 or (prev is not None and np.array_equal(sel, prev)):
+                break  # too few, or the same inliers again: the same fit
+            prev = sel
+            q = np.stack([sx[sel], sy[sel], sz[sel]])
+            c = q.mean(axis=1)
+            q -= c[:, None]
+            _, v = np.linalg.eigh(q @ q.T)
             normal = v[:, 0] * (1.0 if v[2, 0] >= 0 else -1.0)
             dd = -float(normal @ c)
         if inliers < 10 or normal @ self._prior.normal < np.cos(np.radians(cfg.max_tilt_deg)):
@@ -387,7 +414,8 @@ class GroundEstimator:
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
         n_vert = np.bincount(cell[np.flatnonzero(vertical)], minlength=nc)
-        n_all = np.bincount(cell[np.flatnonzero(valid)], minlength=nc)
+        n_all = np.bincount(cell if vi.size + n_vert.sum() == n_pts else
+                            cell[np.flatnonzero(valid)], minlength=nc)
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
         # A cell whose points are mostly wall feet (the lowest return of a hoarding or a cabin
         # seen across the ground before it, up to a ring spacing above that ground) is a line
@@ -429,18 +457,15 @@ class GroundEstimator:
         thr = np.where(foot[vi], np.float32(_FOOT_LEVEL_M), np.float32(cfg.ground_threshold_m))
         is_g = gc & (dh <= thr) & (dh >= -cfg.below_ground_m)
         # Only points near their own cell's plane can lie on a neighbour's (a wall a metre up
-        # cannot): the neighbour planes are evaluated for those.
-        rest = np.flatnonzero(~is_g & (dh <= _NEIGHBOUR_BAND_M))
+        # cannot), and only in cells with a ground cell beside them: the four neighbour planes
+        # at once, as (4, n) arrays.
+        nbt = grid.neighbour_table
+        beside = ground_cell[nbt].any(axis=0)
+        rest = np.flatnonzero(~is_g & (dh <= _NEIGHBOUR_BAND_M) & beside[c])
         if rest.size:
-            cr = c[rest]
-            xr, yr, hr = xv[rest], yv[rest], hv[rest]
-            near = np.zeros(rest.size, dtype=bool)
-            thr_r = thr[rest]
-            for nbt in grid.neighbours:
-                nb = nbt[cr]
-                dn = hr - _eval(nb, xr, yr, c0, a, b)
-                near |= ground_cell[nb] & (np.abs(dn) <= thr_r)
-            is_g[rest] |= near
+            nb = nbt[:, c[rest]]
+            dn = hv[rest] - (c0[nb] + a[nb] * xv[rest] + b[nb] * yv[rest])
+            is_g[rest] |= (ground_cell[nb] & (np.abs(dn) <= thr[rest])).any(axis=0)
         # float32 throughout: a float64 table would turn every per-point array below into
         # float64 (twice the memory traffic).
         cell_ground = self._fill(np.where(ground_cell, mz, np.float32(np.nan))).astype(
@@ -485,30 +510,48 @@ class GroundEstimator:
 
     def _fill(self, cell_h: np.ndarray) -> np.ndarray:
         """
-        Ground under cells without ground.
+        Ground under cells without ground (float64 (R*S,) from float32 ``cell_h``, NaN: none).
 
         The mean of the ground cells beside them (same ring, either side, then one ring
         in/out), else the nearest along the sector, else 0.
         """
         grid = self.grid
+        rings, s = grid.rings, grid.sectors
         have = ~np.isnan(cell_h)
-        # The six neighbours at once: a gather by a precomputed table (beyond the first and
-        # last ring: a sentinel cell without ground) instead of rolled images.
-        z = np.append(np.where(have, cell_h, 0.0), 0.0)
-        hh = np.append(have, False)[grid.fill_neighbours]
-        num = hh.sum(axis=0)
-        acc = z[grid.fill_neighbours].sum(axis=0)
-        img = np.where(have, cell_h, np.where(num > 0, acc / np.maximum(num, 1), np.nan))
-        img = img.reshape(grid.rings, grid.sectors)
-        have = ~np.isnan(img)
-        rows = np.arange(grid.rings)[:, None]
-        idx_in = np.maximum.accumulate(np.where(have, rows, -1), axis=0)
-        idx_out = np.minimum.accumulate(np.where(have, rows, grid.rings)[::-1], axis=0)[::-1]
-        cols = np.arange(grid.sectors)[None, :]
-        inward = img[np.clip(idx_in, 0, None), cols]
-        outward = img[np.clip(idx_out, None, grid.rings - 1), cols]
-        out = np.where(idx_in >= 0, inward, np.where(idx_out < grid.rings, outward, 0.0))
-        return out.reshape(-1)
+        # The six neighbours as shifted views of an image padded by one ring (no ground)
+        # either end and two sectors wrapped round either side: additions of whole images,
+        # in the neighbour order (0, +1), (0, -1), (+1, 0), (-1, 0), (0, +2), (0, -2).
+        z = np.zeros((rings + 2, s + 4))
+        n = np.zeros((rings + 2, s + 4), dtype=np.int8)
+        for pad, v in ((z, np.where(have, cell_h, 0.0)), (n, have)):
+            v = v.reshape(rings, s)
+            pad[1:-1, 2:-2] = v
+            pad[1:-1, :2] = v[:, -2:]
+            pad[1:-1, -2:] = v[:, :2]
+        views = [(slice(1 - dr, 1 - dr + rings), slice(2 - ds, 2 - ds + s))
+                 for dr, ds in ((0, 1), (0, -1), (1, 0), (-1, 0), (0, 2), (0, -2))]
+        acc = z[views[0]] + z[views[1]]
+        num = n[views[0]] + n[views[1]]
+        for v in views[2:]:
+            acc += z[v]
+            num += n[v]
+        num = num.reshape(-1)
+        img = np.where(have, cell_h,
+                       np.where(num > 0, acc.reshape(-1) / np.maximum(num, 1).astype(np.float64),
+                                np.nan))
+        # Nearest along the sector, in sector-major order (each sector's rings contiguous):
+        # one running max (min) over the whole array finds the last (next) cell with ground,
+        # as a sector's own floor (ceiling) index bounds everything before (after) it.
+        img_t = img.reshape(rings, s).T.reshape(-1)
+        have_t = ~np.isnan(img_t)
+        pos, first = grid.sector_major_pos, grid.sector_major_first
+        idx_in = np.maximum.accumulate(np.where(have_t, pos, first - 1))
+        idx_out = np.minimum.accumulate(np.where(have_t, pos, first + rings)[::-1])[::-1]
+        inward = idx_in >= first
+        outward = idx_out < first + rings
+        out = np.where(inward, img_t[np.maximum(idx_in, 0)],
+                       np.where(outward, img_t[np.minimum(idx_out, pos.size - 1)], 0.0))
+        return out.reshape(s, rings).T.reshape(-1)
 
     def _empty(self, plane: Plane, fitted: bool, n_in: int, valid: np.ndarray,
                vertical: np.ndarray, h: np.ndarray, cell: np.ndarray) -> GroundResult:

@@ -44,6 +44,16 @@ STAGES = ('range_image', 'ground', 'clustering', 'classify', 'background', 'tota
 
 
 @dataclass
+class _Located:
+    """The selected points of a revolution in the static map (rows: ``row`` of each point)."""
+
+    row: np.ndarray  # (N,) int64 row of each revolution point, -1 when not selected
+    points: np.ndarray  # (M, 3) odom
+    voxel: np.ndarray  # (M,) int64, -1 outside the map
+    column: np.ndarray  # (M,) int64 ground column, -1 outside the map
+
+
+@dataclass
 class ExtractionResult:
     """
     One revolution's extraction.
@@ -85,6 +95,7 @@ class Extractor:
         self._scene = 0
         self._rings = np.zeros(0, np.int64)
         self._front_rows: tuple[int, int] | None = None
+        self._where: _Located | None = None
 
     def reset(self) -> None:
         """Forget the previous plane and the static map."""
@@ -118,6 +129,9 @@ class Extractor:
         select = (ri.valid & ~gr.is_ground & ~gr.noise & (ri.range_xy_m <= ccfg.max_range_m)
                   & (gr.above_ground_m <= ccfg.max_height_m))
         mcfg = cfg.machine
+        # The selected points in the static map, located once when first asked (every
+        # question to the map this revolution is about some of them).
+        self._where = None
         front = None
         if mcfg.on_machine and mcfg.front_half_width_m > 0.0:
             front, bucket = front_split(
@@ -129,7 +143,8 @@ class Extractor:
         cl = cluster(xyz, select if front is None else select & ~front, ri, ccfg)
         if self._static_points_known(sensor_pose):
             cl = split_people(xyz, cl, ri, gr.above_ground_m, ccfg.voxel_size_m,
-                              lambda idx: self._static_of(xyz, idx, stamp_ns, sensor_pose))
+                              lambda idx: self._static_of(xyz, idx, select, stamp_ns,
+                                                          sensor_pose))
         if front is not None:
             cl, k_bucket = append_front(cl, xyz, front, bucket, ccfg.voxel_size_m)
         t3 = time.perf_counter()
@@ -159,7 +174,8 @@ class Extractor:
         cand_of = np.full(cl.n_clusters, -1, dtype=np.int32)
         cand_of[sel] = cands['id'].astype(np.int32)
         t4 = time.perf_counter()
-        static_used = self._static(xyz, cl, cand_of, cands, stamp_ns, sensor_pose, ri)
+        static_used = self._static(xyz, select, cl, cand_of, cands, stamp_ns, sensor_pose,
+                                   ri)
         t5 = time.perf_counter()
         label, cluster_id = self._labels(points.shape[0], ri, gr, select, cl, cand_of, cands)
         t6 = time.perf_counter()
@@ -177,45 +193,53 @@ class Extractor:
         return self.static_map is not None and (sensor_pose is not None
                                                 or self.cfg.background.mode == 'fixed')
 
-    def _static_of(self, xyz: np.ndarray, idx: np.ndarray, stamp_ns: int,
+    def _located(self, xyz: np.ndarray, select: np.ndarray,
+                 sensor_pose: np.ndarray | None) -> _Located:
+        """The selected points in odom, their voxels and columns (computed once a revolution)."""
+        if self._where is None:
+            idx = np.flatnonzero(select)
+            pts = np.take(xyz, idx, axis=0)
+            if sensor_pose is not None:
+                pts = transform(pts, np.asarray(sensor_pose, dtype=np.float64))
+            row = np.full(select.shape[0], -1, dtype=np.int64)
+            row[idx] = np.arange(idx.size)
+            self._where = _Located(row, pts, *self.static_map.locate(pts))
+        return self._where
+
+    def _static_of(self, xyz: np.ndarray, idx: np.ndarray, select: np.ndarray, stamp_ns: int,
                    sensor_pose: np.ndarray | None) -> np.ndarray:
-        """Points ``idx`` of the revolution in static voxels of the map."""
-        pts = np.take(xyz, idx, axis=0)
-        if sensor_pose is not None:
-            pts = transform(pts, np.asarray(sensor_pose, dtype=np.float64))
-        return self.static_map.static_mask(pts, stamp_ns)
+        """Points ``idx`` (selected ones) of the revolution in static voxels of the map."""
+        where = self._located(xyz, select, sensor_pose)
+        return self.static_map.static_mask_at(where.voxel[where.row[idx]], stamp_ns)
 
     def _static_points(self, xyz: np.ndarray, select: np.ndarray, stamp_ns: int,
                        sensor_pose: np.ndarray | None) -> np.ndarray | None:
         """Points (N,) of ``select`` in static voxels of the map (None: no map or pose)."""
-        smap = self.static_map
-        if smap is None or (sensor_pose is None and self.cfg.background.mode != 'fixed'):
+        if not self._static_points_known(sensor_pose):
             return None
-        idx = np.flatnonzero(select)
-        pts = xyz[idx] if sensor_pose is None else transform(
-            xyz[idx], np.asarray(sensor_pose, dtype=np.float64))
+        where = self._located(xyz, select, sensor_pose)
         out = np.zeros(select.shape[0], dtype=bool)
-        out[idx] = smap.static_mask(pts, stamp_ns)
+        out[np.flatnonzero(select)] = self.static_map.static_mask_at(where.voxel, stamp_ns)
         return out
 
-    def _static(self, xyz: np.ndarray, cl, cand_of: np.ndarray, cands: np.ndarray,
-                stamp_ns: int, sensor_pose: np.ndarray | None, ri: RangeImage) -> bool:
+    def _static(self, xyz: np.ndarray, select: np.ndarray, cl, cand_of: np.ndarray,
+                cands: np.ndarray, stamp_ns: int, sensor_pose: np.ndarray | None,
+                ri: RangeImage) -> bool:
         smap = self.static_map
         if smap is None or cands.size == 0 and cl.point_index.size == 0:
             return smap is not None and (sensor_pose is not None
                                          or self.cfg.background.mode == 'fixed')
-        if sensor_pose is None:
-            if self.cfg.background.mode != 'fixed':
-                return False
-            pts = np.take(xyz, cl.point_index, axis=0)
-        else:
-            pts = transform(np.take(xyz, cl.point_index, axis=0),
-                            np.asarray(sensor_pose, dtype=np.float64))
-        # Index arrays and np.take throughout: boolean row selection is several times slower.
+        if sensor_pose is None and self.cfg.background.mode != 'fixed':
+            return False
+        # Rows of the located points (odom), by index arrays throughout: boolean row
+        # selection is several times slower.
+        where = self._located(xyz, select, sensor_pose)
+        rows = where.row[cl.point_index]
         cid = cand_of[cl.label]
         hi = np.flatnonzero(cid >= 0)  # the clustered points in a candidate
         ci = cid[hi].astype(np.int64)
-        ph = np.take(pts, hi, axis=0)
+        rh = rows[hi]
+        vox, col = where.voxel[rh], where.column[rh]
         k = cands.size
         n_of = np.bincount(ci, minlength=k)
         cls = cands['object_class']
@@ -226,17 +250,16 @@ class Extractor:
         confident = (worker & ~weak) | (cls == contract.CLASS_BUCKET)
 
         def of(flags: np.ndarray) -> np.ndarray:
-            """Rows of ``ph`` whose candidate is flagged."""
+            """Candidate points (of ``hi``) whose candidate is flagged."""
             return np.flatnonzero(flags[ci])
 
         # The map is asked only where the answer matters: confident agents are never static,
         # and only weak workers are protected by the agent memory.
         ask = of(~confident)
-        static_pt = smap.static_mask(np.take(ph, ask, axis=0), stamp_ns)
+        static_pt = smap.static_mask_at(vox[ask], stamp_ns)
         frac = np.bincount(ci[ask], static_pt, k) / np.maximum(n_of, 1)
         ask = of(weak)
-        recent = np.bincount(ci[ask], smap.agent_recent(np.take(ph, ask, axis=0), stamp_ns),
-                             k) > 0
+        recent = np.bincount(ci[ask], smap.agent_recent_at(col[ask], stamp_ns), k) > 0
         static = (frac >= self.cfg.background.static_fraction) & ~confident \
             & ~(weak & recent)
         # One-ring weak workers continuing a line of remembered thin hits: a rope. They are
@@ -245,7 +268,7 @@ class Extractor:
         one_ring = self._rings < 2
         thin = one_ring & ~confident
         for i in np.flatnonzero(weak & one_ring & ~static):
-            c = ph[ci == i].mean(axis=0)
+            c = np.take(where.points, rh[ci == i], axis=0).mean(axis=0)
             if not smap.agent_near(c[:2], stamp_ns, _CROUCH_SHIFT_M) \
                     and smap.on_thin_line(c[:2], stamp_ns):
                 static[i] = True
@@ -254,29 +277,35 @@ class Extractor:
                          | weak)
         cls[lift] = contract.CLASS_STATIC
         # Learn from everything but confident agents (they never enter the map).
-        learn = np.ones(pts.shape[0], dtype=bool)
+        learn = np.ones(rows.shape[0], dtype=bool)
         learn[hi[of(confident)]] = False
-        smap.update(np.take(pts, np.flatnonzero(learn), axis=0), stamp_ns)
+        smap.update_at(where.voxel[rows[np.flatnonzero(learn)]], stamp_ns)
         # Small learned objects (cones, posts) keep their memory while a worker hides them.
         foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
         small = (foot <= self.cfg.classify.worker_max_footprint_m) & ~confident
         if np.any(small):
-            smap.track_small(np.take(ph, of(small), axis=0))
+            smap.track_small_at(vox[of(small)])
         if smap.tracks_small:
-            have = ri.index >= 0
-            j = np.maximum(ri.index, 0)
-            r, z = ri.range_xy_m[j], xyz[:, 2][j]
-            rimg = np.sqrt(r * r + z * z)
-            rimg[~have] = np.inf
-            smap.hold_occluded(rimg, None if sensor_pose is None
-                               else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
-        smap.mark_agents(np.take(ph, of(worker & ~weak), axis=0), stamp_ns)
+            z = xyz[:, 2]
+
+            def range_at(r: np.ndarray, c: np.ndarray) -> np.ndarray:
+                """Range of the returns at pixels (inf where none)."""
+                p = ri.index[r, c]
+                j = np.maximum(p, 0)
+                rxy, zj = ri.range_xy_m[j], z[j]
+                out = np.sqrt(rxy * rxy + zj * zj)
+                out[p < 0] = np.inf
+                return out
+
+            smap.hold_occluded_at(range_at, ri.width, None if sensor_pose is None
+                                  else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
+        smap.mark_agents_at(col[of(worker & ~weak)], stamp_ns)
         agents = np.flatnonzero(worker & ~weak)
         if agents.size:
-            sums = np.stack([np.bincount(ci, ph[:, j], k) for j in (0, 1)], axis=1)
+            sums = np.stack([np.bincount(ci, where.points[rh, j], k) for j in (0, 1)], axis=1)
             nn = np.maximum(n_of, 1)[:, None]
             smap.mark_agent_centres((sums / nn)[agents], stamp_ns)
-        smap.mark_thin(np.take(ph, of(thin), axis=0), stamp_ns)
+        smap.mark_thin_at(col[of(thin)], stamp_ns)
         return True
 
     def _labels(self, n: int, ri: RangeImage, gr: GroundResult, select: np.ndarray, cl,
