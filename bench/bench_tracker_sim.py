@@ -19,11 +19,15 @@ worker per 5 min, position RMSE <= 0.15 m, status accuracy >= 90 %.
 Where the MOT errors come from: ``--labels truth`` relabels the candidates from the ground truth
 (within the match radius of a worker: worker; a worker label elsewhere: other), which removes
 the extraction's classification errors and keeps its misses and positions; ``--breakdown``
-sorts each miss and false positive (below).
+sorts each miss and false positive (below). ``--alerts`` runs the geofence core on the track
+lists (zones.replay, with the geofence parameters the eval gives the scenario) and scores the
+alerts (recall, false DANGER events per 10 min, latency): a tracker or alert change measured on
+the whole scene, and on other seeds, without the graph.
 
     .venv/bin/python bench/bench_tracker_sim.py --scene fixed_site backhoe_swing crowded
     .venv/bin/python bench/bench_tracker_sim.py --scene backhoe_swing --pose truth none
     .venv/bin/python bench/bench_tracker_sim.py --pose truth --labels extraction truth --breakdown
+    .venv/bin/python bench/bench_tracker_sim.py --scene fixed_site --pose truth --alerts --seed 1
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ from bench_odometry_sim import pose_matrix  # noqa: E402
 from ros_cw_safety.contract import CLASS_OTHER, CLASS_WORKER  # noqa: E402
 from ros_cw_safety.evaluation.scorecard import (  # noqa: E402
     T_CANDIDATES,
+    T_ODOM,
     T_TRACKS,
     Recording,
     ScoreConfig,
@@ -131,6 +136,32 @@ def track(revs, cands, poses, twists, cfg: TrackerConfig) -> tuple[Recording, fl
         rec.add(T_TRACKS, r.stamp_ns, r.stamp_ns,
                 [{'name': f'track/{t.id}', **t.values()} for t in tracks])
     return rec, float(np.median(ms))
+
+
+def alerts_card(scene: str, truth: Truth, rec: Recording, poses, sets: list[str]) -> dict:
+    """The scorecard's alerts section of the geofence core run on ``rec``'s track lists."""
+    import json
+
+    from ros_cw_safety.evaluation.runner import scenario_parameters
+    from ros_cw_safety.zones.replay import _config, replay
+
+    params = json.loads(json.dumps(scenario_parameters(scene).get('geofence', {})))
+    for item in sets:
+        key, _, val = item.partition('=')
+        *sections, name = key.split('.')
+        node = params
+        for sec in sections:
+            node = node.setdefault(sec, {})
+        node[name] = json.loads(val) if val[:1] in '-0123456789tf[' else val
+    odom = Recording(dict(rec.messages), list(rec.nodes))
+    odom.messages[T_ODOM] = []
+    for m, p in zip(rec.topic(T_TRACKS), poses, strict=True):
+        # The sensor pose as the odometry node gives it (x, y, yaw in odom).
+        odom.add(T_ODOM, m.stamp_ns, m.recv_ns - 1, [
+            {'x': float(p[0, 3]), 'y': float(p[1, 3]), 'z': float(p[2, 3]),
+             'yaw': float(np.arctan2(p[1, 0], p[0, 0]))}])
+    odom.nodes.append('geofence')
+    return score(truth, replay(odom, _config(params)))['alerts']
 
 
 def _odom_xy(c: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -238,6 +269,10 @@ def main() -> int:
                     help='candidate classes: the extraction\'s, or from the ground truth')
     ap.add_argument('--breakdown', action='store_true',
                     help='sort the misses and false positives by cause')
+    ap.add_argument('--alerts', action='store_true',
+                    help='also run the geofence core on the tracks and score the alerts')
+    ap.add_argument('--geofence-set', nargs='*', default=[], metavar='SECTION.FIELD=VALUE',
+                    help='geofence overrides for --alerts, e.g. alert.hysteresis_m=0.5')
     ap.add_argument('--reuse-candidates', action='store_true',
                     help='reuse candidates cached by an earlier run (tracker tuning; stale '
                          'once the extraction changes)')
@@ -276,6 +311,11 @@ def main() -> int:
                 rec, tr_ms = track(revs, cands, poses, twists, cfg)
                 card = score(truth, rec)
                 print_line(scene, variant, labels, card, len(revs), ex_ms, tr_ms, info)
+                if args.alerts:
+                    a = alerts_card(scene, truth, rec, poses, args.geofence_set)
+                    print('  alerts ' + ' '.join(f'{k}={a.get(k)}' for k in (
+                        'recall', 'entries', 'danger_events', 'false_danger_events',
+                        'false_danger_per_10min', 'latency_p95_s')), flush=True)
                 if args.breakdown:
                     print('  breakdown ' + ' '.join(
                         f'{k}={v}' for k, v in breakdown(truth, rec, cands, tp).items()),

@@ -335,7 +335,7 @@ class Tracker:
         z = xyz[:, :2]
         det_class = dets['object_class'].astype(np.int64).clip(0, _N_CLASSES - 1)
         height = dets['height_m'].astype(float)
-        ti, di = self._associate(z, stamp_ns)
+        ti, di = self._associate(z, stamp_ns, det_class)
         n = len(self._x)
         matched = np.zeros(n, dtype=bool)
         matched[ti] = True
@@ -498,7 +498,8 @@ class Tracker:
                 continue
             st['reid_ns'][i] = 0
 
-    def _associate(self, z: np.ndarray, stamp_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    def _associate(self, z: np.ndarray, stamp_ns: int,
+                   det_class: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n, m = len(self._x), len(z)
         none = np.zeros(0, np.int64)
         if n == 0 or m == 0:
@@ -514,6 +515,15 @@ class Tracker:
         reach = self._max_speed[st['klass']] * unseen + _SPEED_SLACK_M
         j = z[None, :, :] - st['last_xy'][:, None, :]
         reachable = (j[..., 0] ** 2 + j[..., 1] ** 2) <= (reach * reach)[:, None]
+        # A coasting worker track does not jump onto what the extraction says is background
+        # or a vehicle: it would carry the worker's class vote onto a truck's corner, which
+        # stayed a worker for 8 s in the motion area (fixed_site: a false DANGER). Close to
+        # its prediction it still may (a worker reappearing against a truck's side).
+        coasting = st['occluded'] & (st['klass'] == CLASS_WORKER)
+        if coasting.any():
+            scenery = (det_class == CLASS_STATIC) | (det_class == CLASS_VEHICLE)
+            reachable &= ~(coasting[:, None] & scenery[None, :]
+                           & (dist2 > c.coast_scenery_gate_m ** 2))
         if c.association == ASSOCIATION_HUNGARIAN:
             s00 = self._p[:, 0, 0] + self._r
             s11 = self._p[:, 1, 1] + self._r

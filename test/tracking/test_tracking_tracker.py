@@ -9,6 +9,7 @@ import pytest
 from ros_cw_safety.contract import (
     CLASS_BUCKET,
     CLASS_OTHER,
+    CLASS_STATIC,
     CLASS_VEHICLE,
     CLASS_WORKER,
     TRACK_KEYS,
@@ -122,6 +123,46 @@ def test_worker_behind_a_truck_for_three_seconds_keeps_its_id() -> None:
     reappeared = workers[61][0]
     assert not reappeared.occluded
     assert abs(reappeared.x - frames[61][1][0]) < 0.2
+
+
+@pytest.mark.parametrize('klass', [CLASS_STATIC, CLASS_VEHICLE])
+def test_a_coasting_worker_track_does_not_jump_onto_scenery(klass) -> None:
+    # A worker walks behind a truck; 1 s later a fragment of the truck's corner (labelled
+    # static or vehicle) shows 1.5 m from the coasted position. The worker track must not
+    # take it: it would stay a worker there, on the truck, for seconds.
+    def frames(corner_class):
+        out = []
+        for k in range(60):
+            rows = [] if 20 <= k else [_walk((0.0, 0.0), (1.0, 0.0), k)]
+            if k >= 30:
+                rows.append((2.5, 1.5, 0.6, corner_class))
+            out.append(rows)
+        return out
+
+    out = _run(Tracker(), frames(klass))
+    worker = [[t for t in rev if t.id == 1] for rev in out]
+    assert all(rev and rev[0].occluded for rev in worker[20:45])
+    assert all(abs(rev[0].y) < 0.2 for rev in worker[20:45] if rev)
+    assert all(t.object_class != 'worker' for rev in out[35:] for t in rev if t.id != 1)
+    # A worker-labelled fragment there is a worker, and the coasting track may take it.
+    out = _run(Tracker(), frames(CLASS_WORKER))
+    assert any(abs(t.y - 1.5) < 0.2 for rev in out[30:40] for t in rev if t.id == 1)
+    # Disabled, the coasting track takes the corner (the behaviour it replaces).
+    out = _run(Tracker(TrackerConfig(coast_scenery_gate_m=10.0)), frames(klass))
+    assert any(abs(t.y - 1.5) < 0.2 and t.object_class == 'worker'
+               for rev in out[30:40] for t in rev if t.id == 1)
+
+
+def test_a_coasting_worker_track_takes_a_scenery_label_close_to_its_prediction() -> None:
+    # A worker stepping out beside a cabin wall is labelled static for a revolution: close
+    # to where his track predicts him, his track still takes the detection.
+    frames = [[_walk((0.0, 0.0), (1.0, 0.0), k)] for k in range(40)]
+    frames[20] = []
+    x, y = frames[21][0]
+    frames[21] = [(x, y, 1.75, CLASS_STATIC)]
+    out = _run(Tracker(), frames)
+    assert not out[21][0].occluded and out[21][0].id == 1
+    assert {t.id for rev in out[3:] for t in rev} == {1}
 
 
 def test_status_follows_speed_with_hysteresis_and_height_for_sitting() -> None:
