@@ -10,6 +10,9 @@ with their ratios (the wall-clock columns swing with the load of a shared machin
 ratios within one run do not).
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_extraction.py
+
+``--warm-s 10`` times a running node instead (the static map has learned the scene, so the
+static-versus-moving test and split_people have their work to do).
 """
 
 from __future__ import annotations
@@ -55,8 +58,9 @@ def _patchwork(sensor_height_m: float):
     return pypatchworkpp.patchworkpp(par)
 
 
-def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int) -> dict:
-    """Time the extraction and Patchwork++ on the same revolutions."""
+def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int,
+          warm_s: float = 0.0) -> dict:
+    """Time the extraction and Patchwork++ on the same revolutions (10 Hz stamps)."""
     ex = Extractor(cfg)
     pw = _patchwork(cfg.ground.sensor_height_m)
     # The ground alone (range image + plane + local ground), as Patchwork++ is timed: a second
@@ -64,14 +68,18 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
     gnd = GroundEstimator(cfg.ground)
     rcfg = cfg.range_image
     ground_cpu_ms = []
-    for pts in revs[:2]:  # warm-up (first-call allocations, plane prior)
-        ex.process(pts, 0)
+    # Warm-up: first-call allocations and the plane prior; with warm_s, that many seconds of
+    # revolutions first, so that the static map has learned the scene (as in a running node
+    # after background.static_after_s; before it, nothing is static and split_people idles).
+    n_warm = max(2, int(round(warm_s * 10.0)))
+    for k in range(n_warm):
+        ex.process(revs[k % len(revs)], k * 100_000_000)
     stages = {k: [] for k in STAGES}
     pw_ms, cpu_ms, pw_cpu_ms = [], [], []
     for rep in range(repeats):
         for i, pts in enumerate(revs):
             c0 = time.thread_time()
-            res = ex.process(pts, (rep * len(revs) + i) * 100_000_000)
+            res = ex.process(pts, (n_warm + rep * len(revs) + i) * 100_000_000)
             cpu_ms.append((time.thread_time() - c0) * 1e3)
             for k in STAGES:
                 stages[k].append(res.timings_ms[k])
@@ -82,7 +90,8 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
             pw_ms.append((time.perf_counter() - t0) * 1e3)
             pw_cpu_ms.append((time.thread_time() - c0) * 1e3)
             c0 = time.thread_time()
-            xyz = np.stack([pts['x'], pts['y'], pts['z']], axis=1)
+            # As the extractor does: contiguous coordinate columns, passed as an (N, 3) view.
+            xyz = np.stack([pts['x'], pts['y'], pts['z']]).T
             gnd.estimate(xyz, project(xyz, pts['intensity'], pts['ring'],
                                       azimuth_resolution_deg=rcfg.azimuth_resolution_deg,
                                       min_range_m=rcfg.min_range_m,
@@ -106,22 +115,27 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     ap.add_argument('--repeats', type=int, default=10)
     ap.add_argument('--shared-data', type=Path, default=REPO.parent / 'shared' / 'data')
+    ap.add_argument('--warm-s', type=float, default=0.0,
+                    help='seconds of revolutions (10 Hz) before timing: a learned static map')
     args = ap.parse_args(argv)
     la = os.getloadavg()
     print(f'load average at start (1, 5, 15 min): {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}')
     scene = _full_scene()
     single = [revolution(scene, seed=i, dropout=0.0)[0] for i in range(3)]
     dual = [revolution(scene, seed=i, dropout=0.0, dual=True)[0] for i in range(3)]
+    w = args.warm_s
     rows = [
-        bench('site single-return (analytic)', single, ExtractionConfig(), args.repeats),
-        bench('site dual-return (analytic)', dual, ExtractionConfig(), args.repeats),
+        bench('site single-return (analytic)', single, ExtractionConfig(), args.repeats, w),
+        bench('site dual-return (analytic)', dual, ExtractionConfig(), args.repeats, w),
         bench('real pcap strongest (outdoor)',
               [p for p, _ in pcap_revolutions(args.shared_data)],
-              ExtractionConfig(ground=GroundConfig(sensor_height_m=1.8)), args.repeats * 3),
+              ExtractionConfig(ground=GroundConfig(sensor_height_m=1.8)), args.repeats * 3, w),
         bench('real bag dual (indoor)', [p for p, _ in bag_revolutions(args.shared_data)],
               ExtractionConfig(ground=GroundConfig(sensor_height_m=0.72, prior_band_m=0.3)),
-              args.repeats),
+              args.repeats, w),
     ]
+    if w > 0.0:
+        print(f'after {w:g} s of revolutions (static map learned)')
     cols = ['range_image', 'ground', 'clustering', 'classify', 'background', 'total',
             'patchwork', 'cpu', 'patchwork_cpu', 'ground_cpu']
     print(f'{"revolutions":34s} {"points":>7s} ' + ' '.join(f'{c:>16s}' for c in cols))

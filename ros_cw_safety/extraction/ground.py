@@ -414,7 +414,8 @@ class GroundEstimator:
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
         n_vert = np.bincount(cell[np.flatnonzero(vertical)], minlength=nc)
-        n_all = np.bincount(cell if vi.size + n_vert.sum() == n_pts else
+        vertical_n = int(n_vert.sum())
+        n_all = np.bincount(cell if vi.size + vertical_n == n_pts else
                             cell[np.flatnonzero(valid)], minlength=nc)
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
         # A cell whose points are mostly wall feet (the lowest return of a hoarding or a cabin
@@ -476,11 +477,12 @@ class GroundEstimator:
         is_ground[vi] = is_g
         noise = np.zeros(n_pts, dtype=bool)
         noise[vi] = ~is_g & (above < -cfg.below_ground_m)
-        above_all = np.zeros(n_pts, dtype=np.float32)
+        # Points on object surfaces: height above the filled local ground of their cell
+        # (computed for all points at once, then the others overwritten: fewer gathers).
+        above_all = h - cell_ground[cell]
         above_all[vi] = above
-        # Points on object surfaces: height above the filled local ground of their cell.
-        vv = np.flatnonzero(vertical)
-        above_all[vv] = h[vv] - cell_ground[cell[vv]]
+        if vi.size + vertical_n < n_pts:
+            above_all[np.flatnonzero(~valid)] = 0.0
         return GroundResult(plane=plane, plane_fitted=fitted, plane_inliers=n_in,
                             is_ground=is_ground, noise=noise, vertical=vertical, height_m=h,
                             above_ground_m=above_all, cell=cell,

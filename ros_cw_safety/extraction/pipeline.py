@@ -115,15 +115,21 @@ class Extractor:
         """
         cfg = self.cfg
         t0 = time.perf_counter()
+        # The coordinates as contiguous columns (cols.T: an (N, 3) view whose columns are
+        # contiguous, for the per-point arithmetic of the range image and the ground, ~4x
+        # faster than on the strided columns of an (N, 3) array) and as (N, 3) rows (for the
+        # row gathers of clustering and classification).
+        cols = np.empty((3, points.shape[0]), dtype=np.float32)
+        cols[0], cols[1], cols[2] = points['x'], points['y'], points['z']
         xyz = np.empty((points.shape[0], 3), dtype=np.float32)
-        xyz[:, 0], xyz[:, 1], xyz[:, 2] = points['x'], points['y'], points['z']
-        ri = project(xyz, points['intensity'], points['ring'],
+        xyz[:, 0], xyz[:, 1], xyz[:, 2] = cols
+        ri = project(cols.T, points['intensity'], points['ring'],
                      azimuth_resolution_deg=cfg.range_image.azimuth_resolution_deg,
                      min_range_m=cfg.range_image.min_range_m,
                      max_range_m=cfg.range_image.max_range_m, scene=self._scene)
         self._scene += 1
         t1 = time.perf_counter()
-        gr = self.ground.estimate(xyz, ri)
+        gr = self.ground.estimate(cols.T, ri)
         t2 = time.perf_counter()
         ccfg = cfg.clustering
         select = (ri.valid & ~gr.is_ground & ~gr.noise & (ri.range_xy_m <= ccfg.max_range_m)
@@ -302,7 +308,11 @@ class Extractor:
         smap.mark_agents_at(col[of(worker & ~weak)], stamp_ns)
         agents = np.flatnonzero(worker & ~weak)
         if agents.size:
-            sums = np.stack([np.bincount(ci, where.points[rh, j], k) for j in (0, 1)], axis=1)
+            # Centroids of the agents alone (the same sums, in the same order, as over all).
+            ia = of(worker & ~weak)
+            ra = rh[ia]
+            sums = np.stack([np.bincount(ci[ia], where.points[ra, j], k) for j in (0, 1)],
+                            axis=1)
             nn = np.maximum(n_of, 1)[:, None]
             smap.mark_agent_centres((sums / nn)[agents], stamp_ns)
         smap.mark_thin_at(col[of(thin)], stamp_ns)
@@ -317,10 +327,11 @@ class Extractor:
         if ri.n_bad:
             label[~ri.finite] = P.LABEL_NOISE
         cluster_id = np.full(n, -1, dtype=np.int32)
-        cid = cand_of[cl.label]
-        cluster_id[cl.point_index] = cid
+        cluster_id[cl.point_index] = cand_of[cl.label]
+        # Label per cluster, then per point (one gather): candidates by class, the rest noise.
         cls = cands['object_class']
-        lab = np.where(cid >= 0, _CLASS_LABEL[cls[np.maximum(cid, 0)]] if cls.size else 0,
-                       P.LABEL_NOISE)
-        label[cl.point_index] = lab
+        of_cluster = np.full(cand_of.shape[0], P.LABEL_NOISE, dtype=np.uint8)
+        have = np.flatnonzero(cand_of >= 0)
+        of_cluster[have] = _CLASS_LABEL[cls[cand_of[have]]]
+        label[cl.point_index] = of_cluster[cl.label]
         return label, cluster_id

@@ -61,16 +61,24 @@ def project(
     """
     n = xyz.shape[0]
     width = int(round(360.0 / azimuth_resolution_deg))
+    # (An (N, 3) view with contiguous columns, xyz = cols.T, makes all of this faster.)
     x, y, z = xyz[:, 0], xyz[:, 1], xyz[:, 2]
-    finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
-    n_bad = int(n - np.count_nonzero(finite))
+    # sqrt of the squares, not np.hypot (ten times slower on float32 here).
+    r_xy = np.sqrt(x * x + y * y)
+    rng2 = r_xy * r_xy + z * z
+    # A finite squared range means finite coordinates: only where it is not (NaN/inf, or
+    # an overflow) are the coordinates themselves tested.
+    finite = np.isfinite(rng2)
+    n_bad = 0
+    if not finite.all():
+        finite = np.isfinite(x) & np.isfinite(y) & np.isfinite(z)
+        n_bad = int(n - np.count_nonzero(finite))
     if n_bad:
         x = np.where(finite, x, 0.0).astype(np.float32)
         y = np.where(finite, y, 0.0).astype(np.float32)
         z = np.where(finite, z, 0.0).astype(np.float32)
-    # sqrt of the squares, not np.hypot (ten times slower on float32 here).
-    r_xy = np.sqrt(x * x + y * y)
-    rng2 = r_xy * r_xy + z * z
+        r_xy = np.sqrt(x * x + y * y)
+        rng2 = r_xy * r_xy + z * z
     ring = ring.astype(np.int16, copy=False)
     valid = finite & (rng2 >= np.float32(min_range_m) ** 2) \
         & (rng2 <= np.float32(max_range_m) ** 2) & (ring.view(np.uint16) < LAYERS)
