@@ -2,7 +2,9 @@
 Candidates from clusters, and their class by geometric constraints (papers' step 4).
 
 - worker: height above the local ground, footprint, occupied volume, standing on the ground
-  (lowest point near it) and enough points for a person at that range;
+  (lowest point near it, and no laser under it that would hit his legs sees past it: not a
+  bucket or an arm hanging over the ground; nor reaching below the ground round it wider than
+  a person: the bucket in the pit) and enough points for a person at that range;
 - vehicle: long and tall; everything else is ``other`` (``unknown`` beyond the range where
   the VLP-16's rings are too sparse to tell);
 - bucket (scanner on the machine): the closest candidate inside the machine's reach in the
@@ -54,6 +56,16 @@ _DOWNWARD = _ELEVATIONS_RAD <= np.radians(-3.0)
 # What is left of a person above an occluder is at least a crouching one's shoulders (a cone
 # seen over the deck is lower).
 _OCCLUDED_MIN_HEIGHT_M = 0.8
+# Lasers at these heights over the ground under a candidate would hit a person's legs or hips
+# (above the ground threshold, below his shoulders: higher, one passing beside his neck under
+# his chin sees past him), and the least clearance under its lowest point that counts.
+_LEGS_LO_M = 0.25
+_LEGS_HI_M = 1.2
+_CLEARANCE_M = 0.2
+# A candidate this far below the ground round it reaches into a pit; wider than this across
+# the line of sight it is not one person (shoulders and arms, 0.6 m).
+_BELOW_GROUND_M = 0.15
+_WIDER_THAN_PERSON_M = 0.7
 
 
 def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
@@ -354,10 +366,22 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # the ground: no laser under it sees past it (the bucket over the truck it dumps into).
     piece = extras.get('piece')
     grounded = ~piece | (free_below == 0) if piece is not None else np.ones(h.size, bool)
+    # Nothing stands under it: a laser passing below its lowest point, where it would hit a
+    # person's legs, sees well past it (or nothing): a bucket or an arm hanging over the pit or
+    # the tracks. What a nearer object cuts off may hide legs and does not count. Only where
+    # the range image was looked at (without one every laser under it would pass).
+    floating = np.zeros(h.size, dtype=bool)
+    if extras.get('beyond_rows') is not None:
+        legs = (above & (beam_z >= _LEGS_LO_M) & (beam_z <= _LEGS_HI_M)
+                & (beam_z < (bottom - _CLEARANCE_M)[:, None]))
+        floating = np.any(legs & beyond & ~hidden, axis=1)
+    # Reaching below the ground round it and wider than a person: the bucket or the arm in the
+    # pit (a person in a pit shows from his head down to the rim, no wider than himself).
+    in_pit_wide = (bottom < -_BELOW_GROUND_M) & (extras['width_m'] >= _WIDER_THAN_PERSON_M)
     worker = (high_enough & grounded & (h <= cfg.worker_max_height_m)
               & (long_side <= cfg.worker_max_footprint_m) & (wide | head)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
-              & bottom_ok & head_ok & rings_ok & dense)
+              & bottom_ok & head_ok & rings_ok & dense & ~floating & ~in_pit_wide)
     vehicle = (long_side >= cfg.vehicle_min_length_m) & (h >= cfg.vehicle_min_height_m)
     cls = np.full(cands.size, contract.CLASS_OTHER, dtype=np.uint8)
     cls[vehicle] = contract.CLASS_VEHICLE

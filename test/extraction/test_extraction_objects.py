@@ -281,3 +281,42 @@ def test_a_person_against_a_learned_cabin_wall_is_cut_out_of_it_and_a_worker() -
         pts, _ = revolution(Scene(boxes=[cabin]), seed=i)
         ex.process(pts, i * 100_000_000)
     assert [person_class([cabin, person], i) for i in range(70, 73)] == [W] * 3
+
+
+def test_from_a_fixed_scanner_a_bucket_hanging_over_open_ground_is_no_worker() -> None:
+    # From 1.3 m, 10 m off, the lasers pass 0.43, 0.78 and 1.13 m up. A bucket hanging at
+    # 0.6-1.2 m is hit on the upper two like a person's torso, but the lowest one, at his knees,
+    # sees the ground 5 m behind it: nothing stands under it.
+    cfg = ExtractionConfig(ground=GroundConfig(sensor_height_m=1.3))
+    bucket = Box(10.0, 0.0, 0.7, 0.7, 0.6, z0=0.6, kind='bucket')
+    person = worker(0.0, 10.0)
+    W = contract.CLASS_WORKER
+    assert W not in _class_near([bucket, person], bucket, cfg, sensor_height_m=1.3)
+    assert _class_near([bucket, person], person, cfg, sensor_height_m=1.3) == [W] * 3
+    # A person whose knees a low wall 2 m nearer hides is still one: what ends the laser in
+    # front of him may hide legs.
+    wall = Box(-8.0, 0.0, 0.3, 1.5, 0.5, kind='wall')
+    behind = worker(-10.0, 0.0)
+    assert _class_near([wall, behind], behind, cfg, sensor_height_m=1.3) == [W] * 3
+
+
+def test_from_a_fixed_scanner_a_wide_bucket_reaching_into_a_pit_is_no_worker() -> None:
+    # A pit 8-11 m off, 1.4 m deep, seen from 1.3 m: its floor is out of sight, the far wall
+    # in it. A bucket 0.9 m wide reaching from 0.9 m above the rim to 0.5 m below it shows
+    # below the ground round it, wider than a person; a person beside the pit is a worker.
+    cfg = ExtractionConfig(ground=GroundConfig(sensor_height_m=1.3))
+    pit = (8.0, 11.0, -1.5, 1.5, 1.4)
+    bucket = Box(9.7, 0.0, 0.5, 0.9, 1.4, z0=-0.5, kind='bucket')
+    person = worker(9.5, 3.0)
+    W = contract.CLASS_WORKER
+    ex = Extractor(cfg)
+    got = {'bucket': [], 'person': []}
+    for i in range(3):
+        pts, _ = revolution(Scene(sensor_height_m=1.3, pit=pit, boxes=[bucket, person]), seed=i)
+        c = ex.process(pts, i * 100_000_000).candidates
+        for name, b in (('bucket', bucket), ('person', person)):
+            d = np.hypot(c['x'] - b.x, c['y'] - b.y)
+            got[name].append(int(c['object_class'][d.argmin()]) if d.size and d.min() < 0.6
+                             else -1)
+    assert W not in got['bucket'], got
+    assert got['person'] == [W] * 3, got
