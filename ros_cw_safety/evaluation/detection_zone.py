@@ -9,7 +9,10 @@ the scenario's own machine and static objects (so the machine's own shadow and t
 but without the scenario's workers, and the extraction core processes them, configured as the
 eval's graph configures the extraction node for this scenario (sensor height, on-machine mount,
 background mode: :func:`ros_cw_safety.evaluation.runner.scenario_parameters`), after
-``warmup`` revolutions of the empty scene (so its background is learned without the bodies);
+``warmup`` revolutions of the empty scene (so its background is learned without the bodies;
+for a fixed scanner by default whole dig cycles lasting longer than the static map's
+``static_after_s``, so site structure and the machine's tracks are background as in the
+running graph, while the machine stands at the test in the pose it has at ``t_s``);
 the point counts as detected when a worker candidate lies within ``match_radius_m`` of the
 body in at least ``required_rate`` of the revolutions (ISO 16001: 9 of 10).
 
@@ -220,10 +223,29 @@ def summary(result: Mapping[str, Any], targets_m: Mapping[str, float] = TARGET_M
     return out
 
 
+def warmup_revolutions(scn: Any, revolution_s: float, static_after_s: float,
+                       margin_s: float = 1.0) -> int:
+    """
+    Revolutions of the empty scene before the test: longer than ``static_after_s``.
+
+    Whole dig cycles where the machine does nothing else (it stands at the test in the pose it
+    had at the start, so the map tests the same machine pose whatever the warm-up); 3 where
+    its schedule changes the pose over time (idle, travel: its background would be learned
+    elsewhere) or there is no machine (an indoor hall's doors follow their own schedule).
+    """
+    mach = getattr(scn, 'machine', None)
+    if mach is None or mach.schedule:
+        return 3
+    period = float(mach.cycle.period_s)
+    cycles = math.ceil((static_after_s + margin_s) / period)
+    return int(round(cycles * period / revolution_s))
+
+
 def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 21)),
                    step_deg: float = 15.0, revolutions: int = 10, required_rate: float = 0.9,
                    match_radius_m: float = 0.5, t_s: float = 0.0,
-                   extraction_parameters: Mapping[str, Any] | None = None, warmup: int = 3,
+                   extraction_parameters: Mapping[str, Any] | None = None,
+                   warmup: int | None = None,
                    bodies: Mapping[str, tuple[str, float]] = BODIES) -> dict[str, Any]:
     """
     The detection rate of each body at each grid point.
@@ -234,9 +256,11 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     'found_as' (rings x bearings, see the module docstring; None = not testable), 'height_m',
     'full_detection_radius_m', 'full_detection_radius_outside_shadow_m',
     'full_detection_radius_in_sight_m'}}}``; ``extraction_parameters`` (nested per section)
-    override the scenario's own. ``full_detection_radius_m`` is the largest ring up to which
-    every testable grid point is detected (None: not even the first); the ``outside_shadow``
-    one leaves ``blind`` points out, the ``in_sight`` one ``occluded`` points too.
+    override the scenario's own; ``warmup`` revolutions of the empty scene before the test
+    (None: :func:`warmup_revolutions` for a fixed scanner, 3 for one on the machine).
+    ``full_detection_radius_m`` is the largest ring up to which every testable grid point is
+    detected (None: not even the first); the ``outside_shadow`` one leaves ``blind`` points
+    out, the ``in_sight`` one ``occluded`` points too.
     """
     try:
         from ros_cw_safety.extraction.pipeline import Extractor
@@ -251,6 +275,12 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     sim = Simulator(scn)
     cfg = _extraction_config(_merge(scenario_parameters(scenario).get('extraction', {}),
                                     dict(extraction_parameters or {})))
+    if warmup is None:
+        # A scanner on the machine is given no pose here, so its static map stays off: a
+        # longer warm-up would learn nothing (given the odometry's pose, test bodies standing
+        # still for the 10 revolutions were found 'static', backhoe_swing 168/2/4 -> 166/6/2).
+        warmup = (warmup_revolutions(scn, sim.revolution_s, cfg.background.static_after_s)
+                  if cfg.background.mode == 'fixed' else 3)
     n0 = int(math.floor(t_s / sim.revolution_s))
     # The extractor's background/plane state after the empty scene; each group starts from it.
     sim.clear_test_bodies()

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from ros_cw_safety.evaluation import detection_zone as dz
 from ros_cw_safety.evaluation.plots import plot_detection_zone
+from ros_cw_safety.sim.scenario import MachinePhase
 
 
 def test_groups_never_put_shadowing_or_touching_bodies_together() -> None:
@@ -101,3 +103,21 @@ def test_summary_leaves_the_machine_shadow_out_and_lists_the_software_misses() -
     assert s['share_detected_in_sight'] == 3 / 5
     assert [(m['ring_m'], m['bearing_deg'], m['found_as']) for m in s['misses']] == [
         (14.0, 180.0, 'other'), (14.0, 270.0, 'other')]
+
+
+def test_the_warm_up_outlasts_the_static_map_and_ends_at_the_starting_machine_pose() -> None:
+    from ros_cw_safety.sim import Simulator, load_scenario
+
+    scn = load_scenario('fixed_site')  # a 16 s dig cycle and nothing else
+    n = dz.warmup_revolutions(scn, 0.1, static_after_s=5.0)
+    assert n == 160  # one whole cycle: longer than 5 s, and the machine is back where it was
+    assert dz.warmup_revolutions(scn, 0.1, static_after_s=20.0) == 320
+    sim = Simulator(scn)
+    m0, m1 = (sim.revolution_index(k).truth['machine'] for k in (0, n))
+    assert m0['swing_yaw'] == m1['swing_yaw']
+    assert m0['bucket'] == m1['bucket']
+    # A machine whose schedule moves it elsewhere (or no machine) keeps the short warm-up.
+    travel = dataclasses.replace(scn, machine=dataclasses.replace(
+        scn.machine, schedule=(MachinePhase(10.0, 'travel', (2.0, 0.0)),)))
+    assert dz.warmup_revolutions(travel, 0.1, static_after_s=5.0) == 3
+    assert dz.warmup_revolutions(dataclasses.replace(scn, machine=None), 0.1, 5.0) == 3
