@@ -232,6 +232,14 @@ class GroundEstimator:
         self._tan_join = float(np.tan(np.radians(cfg.join_slope_deg)))
         self._refits_left = 0
         self._msac_inliers = 0
+        self._grids = {self.grid.rings: self.grid}
+
+    def _grid_to(self, rings: int) -> PolarGrid:
+        """The grid's first ``rings`` rings as a grid of their own (cached)."""
+        if rings not in self._grids:
+            self._grids[rings] = PolarGrid(self.cfg.radial_edges_m[:rings + 1],
+                                           self.cfg.sectors)
+        return self._grids[rings]
 
     @property
     def plane(self) -> Plane:
@@ -380,8 +388,6 @@ class GroundEstimator:
     def estimate(self, xyz: np.ndarray, ri: RangeImage) -> GroundResult:
         """Ground of one revolution (xyz (N, 3) float32 in the sensor frame)."""
         cfg = self.cfg
-        grid = self.grid
-        nc = grid.n_cells
         n_pts = xyz.shape[0]
         valid = ri.valid
         plane, fitted, n_in = self.fit_plane(xyz, valid)
@@ -392,7 +398,7 @@ class GroundEstimator:
             np.where(ri.finite[:, None], xyz, 0.0).astype(np.float32, copy=False)
         h = plane.height(xyz_clean).astype(np.float32, copy=False)
         x, y = xyz_clean[:, 0], xyz_clean[:, 1]
-        cell = grid.cells(ri.range_xy_m, ri.azimuth_rad)
+        cell = self.grid.cells(ri.range_xy_m, ri.azimuth_rad)
         if not np.any(valid):
             return self._empty(plane, fitted, n_in, valid, np.zeros(n_pts, dtype=bool), h, cell)
         vertical, foot = self._steep(ri, h)
@@ -401,6 +407,14 @@ class GroundEstimator:
         vi = np.flatnonzero(cand)
         if vi.size == 0:
             return self._empty(plane, fitted, n_in, valid, vertical, h, cell)
+        # The cells up to one ring beyond the farthest point (an indoor revolution reaches 15
+        # m of the grid's 300): the rings beyond have no points, no ground and take the fill
+        # of that empty ring (see _fill), so the cell-level work stops there.
+        full = self.grid
+        all_valid = vi.size + int(np.count_nonzero(vertical)) == n_pts
+        last = int((cell.max() if all_valid else cell[valid].max()) // full.sectors)
+        grid = self._grid_to(min(last + 2, full.rings))
+        nc = grid.n_cells
         c = cell[vi]
         xv, yv, hv = x[vi], y[vi], h[vi]
         zmin = np.full(nc, np.inf, dtype=np.float32)
@@ -414,9 +428,7 @@ class GroundEstimator:
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
         n_vert = np.bincount(cell[np.flatnonzero(vertical)], minlength=nc)
-        vertical_n = int(n_vert.sum())
-        n_all = np.bincount(cell if vi.size + vertical_n == n_pts else
-                            cell[np.flatnonzero(valid)], minlength=nc)
+        n_all = np.bincount(cell if all_valid else cell[np.flatnonzero(valid)], minlength=nc)
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
         # A cell whose points are mostly wall feet (the lowest return of a hoarding or a cabin
         # seen across the ground before it, up to a ring spacing above that ground) is a line
@@ -448,7 +460,7 @@ class GroundEstimator:
         ground_cell = flat & comp_seeded[comp]
         c0 = mz - a * mx - b * my
         if np.any(foot_cell):
-            self._level_feet(ground_cell, foot_cell, mx, my, mz, c0, a, b)
+            self._level_feet(grid, ground_cell, foot_cell, mx, my, mz, c0, a, b)
         # Points: own cell plane, then the adjacent ground cells' planes (edge cells).
         g_own = _eval(c, xv, yv, c0, a, b)
         dh = hv - g_own
@@ -469,8 +481,11 @@ class GroundEstimator:
             is_g[rest] |= (ground_cell[nb] & (np.abs(dn) <= thr[rest])).any(axis=0)
         # float32 throughout: a float64 table would turn every per-point array below into
         # float64 (twice the memory traffic).
-        cell_ground = self._fill(np.where(ground_cell, mz, np.float32(np.nan))).astype(
-            np.float32)
+        cell_ground = np.empty(full.n_cells, dtype=np.float32)
+        cell_ground[:nc] = self._fill(grid, np.where(ground_cell, mz, np.float32(np.nan)))
+        if nc < full.n_cells:
+            s = full.sectors
+            cell_ground[nc:] = np.tile(cell_ground[nc - s:nc], full.rings - grid.rings)
         g_local = np.where(gc, g_own, cell_ground[c])
         above = hv - g_local
         is_ground = np.zeros(n_pts, dtype=bool)
@@ -481,7 +496,7 @@ class GroundEstimator:
         # (computed for all points at once, then the others overwritten: fewer gathers).
         above_all = h - cell_ground[cell]
         above_all[vi] = above
-        if vi.size + vertical_n < n_pts:
+        if not all_valid:
             above_all[np.flatnonzero(~valid)] = 0.0
         return GroundResult(plane=plane, plane_fitted=fitted, plane_inliers=n_in,
                             is_ground=is_ground, noise=noise, vertical=vertical, height_m=h,
@@ -489,9 +504,9 @@ class GroundEstimator:
                             cell_ground_m=cell_ground,
                             n_ground_cells=int(ground_cell.sum()))
 
-    def _level_feet(self, ground_cell: np.ndarray, foot_cell: np.ndarray, mx: np.ndarray,
-                    my: np.ndarray, mz: np.ndarray, c0: np.ndarray, a: np.ndarray,
-                    b: np.ndarray) -> None:
+    def _level_feet(self, grid: PolarGrid, ground_cell: np.ndarray, foot_cell: np.ndarray,
+                    mx: np.ndarray, my: np.ndarray, mz: np.ndarray, c0: np.ndarray,
+                    a: np.ndarray, b: np.ndarray) -> None:
         """
         Wall-foot cells that lie on the ground before them are ground after all (in place).
 
@@ -499,7 +514,6 @@ class GroundEstimator:
         level with the plane of the nearest ground cell inward along its sector, extended to
         it, where a wall's lowest return is up to a ring spacing above that plane.
         """
-        grid = self.grid
         fc = np.flatnonzero(foot_cell)
         rows = np.arange(grid.rings)[:, None]
         inward = np.maximum.accumulate(
@@ -510,14 +524,13 @@ class GroundEstimator:
         level = (src_ring >= 0) & (np.abs(mz[fc] - pred) <= _FOOT_LEVEL_M)
         ground_cell[fc[level]] = True
 
-    def _fill(self, cell_h: np.ndarray) -> np.ndarray:
+    def _fill(self, grid: PolarGrid, cell_h: np.ndarray) -> np.ndarray:
         """
         Ground under cells without ground (float64 (R*S,) from float32 ``cell_h``, NaN: none).
 
         The mean of the ground cells beside them (same ring, either side, then one ring
         in/out), else the nearest along the sector, else 0.
         """
-        grid = self.grid
         rings, s = grid.rings, grid.sectors
         have = ~np.isnan(cell_h)
         # The six neighbours as shifted views of an image padded by one ring (no ground)
