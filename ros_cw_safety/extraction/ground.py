@@ -260,13 +260,14 @@ class GroundEstimator:
         if n_valid < 3:
             return prior, False, 0
         # A strided subset (the range image order spreads it over the whole revolution), as
-        # float64 columns: arithmetic along the 3-wide rows of an (n, 3) array is several
-        # times slower than on contiguous columns.
+        # columns: arithmetic along the 3-wide rows of an (n, 3) array is several times
+        # slower than on contiguous columns.
         stride = max(1, n_valid // (4 * cfg.ransac_sample_points))
-        # np.take and index arrays: fancy/boolean row selection of (n, 3) is several x slower.
-        pts = xyz[::stride] if n_valid == valid.shape[0] else \
-            np.take(xyz, np.flatnonzero(valid)[::stride], axis=0)
-        cols = tuple(pts.T.astype(np.float64, order='C'))
+        if n_valid == valid.shape[0]:
+            cols = tuple(xyz[::stride].T.astype(np.float64, order='C'))
+        else:
+            rows = np.flatnonzero(valid)[::stride]
+            cols = tuple(np.take(xyz[:, i], rows).astype(np.float64) for i in range(3))
         band = self._band(cols, prior)
         if band.size < 20 and prior is not self._prior:
             prior = self._prior
