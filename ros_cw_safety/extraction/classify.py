@@ -62,6 +62,7 @@ _OCCLUDED_MIN_HEIGHT_M = 0.8
 _LEGS_LO_M = 0.25
 _LEGS_HI_M = 1.2
 _CLEARANCE_M = 0.2
+_CLEAR_MARGIN_M = 0.45
 # A candidate this far below the ground round it reaches into a pit; wider than this across
 # the line of sight it is not one person (shoulders and arms, 0.6 m).
 _BELOW_GROUND_M = 0.15
@@ -235,7 +236,10 @@ def occluded_rows(ri: RangeImage, cands: np.ndarray, extras: dict[str, np.ndarra
     machine* a scanner on it stands on where the nearer return is also within ``own_body_m``
     of the sensor (cab roof, deck), or, on a downward-looking ring, there is no return at all
     (the machine's body inside the sensor's minimum range). With ``own_body_m`` 0 (a fixed
-    scanner) nothing is hidden by the machine.
+    scanner) nothing is hidden by the machine. Also sets ``extras['clear_rows']`` (K, 16):
+    *beyond* by more than a person's depth (0.45 m) rather than ``margin_m``, for the lasers
+    under a candidate (:func:`classify`: the truck or the pit wall right behind a hanging
+    bucket).
     """
     k = cands.size
     hidden = np.zeros((k, LAYERS), dtype=bool)
@@ -260,11 +264,17 @@ def occluded_rows(ri: RangeImage, cands: np.ndarray, extras: dict[str, np.ndarra
     half = samples // 2
     front[idx] = (np.count_nonzero(near, axis=2) > half).T
     far = ~have | (r > rc + margin_m)
+    # Under a floating candidate (see classify): past it by more than a person's depth.
+    clear = ~have | (r > rc + _CLEAR_MARGIN_M)
     if own_body_m > 0.0:
         own = (near & (r < own_body_m)) | (~have & _DOWNWARD[:, None, None])
         hidden[idx] = (np.count_nonzero(own, axis=2) > half).T
         far &= ~own
+        clear &= ~own
     beyond[idx] = (np.count_nonzero(far, axis=2) > half).T
+    past = np.zeros((k, LAYERS), dtype=bool)
+    past[idx] = (np.count_nonzero(clear, axis=2) > half).T
+    extras['clear_rows'] = past
     return hidden, front, beyond
 
 
@@ -367,14 +377,16 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     piece = extras.get('piece')
     grounded = ~piece | (free_below == 0) if piece is not None else np.ones(h.size, bool)
     # Nothing stands under it: a laser passing below its lowest point, where it would hit a
-    # person's legs, sees well past it (or nothing): a bucket or an arm hanging over the pit or
-    # the tracks. What a nearer object cuts off may hide legs and does not count. Only where
-    # the range image was looked at (without one every laser under it would pass).
+    # person's legs, sees past it by more than his depth (or nothing): a bucket or an arm
+    # hanging over the pit or the tracks, or in front of the truck it dumps into. What a
+    # nearer object cuts off may hide legs and does not count. Only where the range image was
+    # looked at (without one every laser under it would pass).
     floating = np.zeros(h.size, dtype=bool)
     if extras.get('beyond_rows') is not None:
         legs = (above & (beam_z >= _LEGS_LO_M) & (beam_z <= _LEGS_HI_M)
                 & (beam_z < (bottom - _CLEARANCE_M)[:, None]))
-        floating = np.any(legs & beyond & ~hidden, axis=1)
+        clear = extras.get('clear_rows', beyond)
+        floating = np.any(legs & clear & ~hidden, axis=1)
     # Reaching below the ground round it and wider than a person: the bucket or the arm in the
     # pit (a person in a pit shows from his head down to the rim, no wider than himself).
     in_pit_wide = (bottom < -_BELOW_GROUND_M) & (extras['width_m'] >= _WIDER_THAN_PERSON_M)
