@@ -81,11 +81,13 @@ class StaticMap:
         """
         v = self.cfg.voxel_size_m
         nxy, nz = self._nxy, self._nz
-        ix = np.floor(xyz_odom[:, 0] / v).astype(np.int64) + nxy // 2
-        iy = np.floor(xyz_odom[:, 1] / v).astype(np.int64) + nxy // 2
-        iz = np.floor(xyz_odom[:, 2] / v).astype(np.int64) + nz // 2
+        # int32 voxel coordinates (float to int64 conversion is three times slower); a
+        # coordinate beyond int32 converts to the minimum (or saturates): outside either way.
+        ix = np.floor(xyz_odom[:, 0] / v).astype(np.int32) + np.int32(nxy // 2)
+        iy = np.floor(xyz_odom[:, 1] / v).astype(np.int32) + np.int32(nxy // 2)
+        iz = np.floor(xyz_odom[:, 2] / v).astype(np.int32) + np.int32(nz // 2)
         inside = (ix >= 0) & (ix < nxy) & (iy >= 0) & (iy < nxy)
-        col = np.where(inside, ix * nxy + iy, -1)
+        col = np.where(inside, ix * np.int32(nxy) + iy, -1).astype(np.int64)
         inside &= (iz >= 0) & (iz < nz)
         return np.where(inside, col * nz + iz, -1), col
 

@@ -128,3 +128,56 @@ def test_invalid_extraction_settings_are_refused_by_name() -> None:
     with pytest.raises(ConfigError, match='radial_edges_m'):
         GroundConfig(radial_edges_m=(0.0, 5.0, 3.0))
     assert ExtractionConfig().ground.sensor_height_m == 2.0
+
+
+@pytest.mark.parametrize('edges', [GroundConfig().radial_edges_m,
+                                   (0.0, 1.3, 2.7, 5.1, 9.9, 20.0, 45.0)])
+def test_polar_cells_are_the_rings_of_the_edges_at_and_beside_every_edge(edges) -> None:
+    # The ring look-up table (one gather for edges on a power-of-two grid, as the defaults'
+    # 0.5 m, corrected by a comparison otherwise) against a search of the edges.
+    from ros_cw_safety.extraction.ground import PolarGrid
+
+    grid = PolarGrid(edges, 90)
+    e = np.asarray(edges, dtype=np.float32)
+    rng = np.random.default_rng(0)
+    r = np.concatenate([rng.random(20000) * 1.2 * e[-1], e, np.nextafter(e, -1.0),
+                        np.nextafter(e, np.inf), [0.0, 1e9]]).astype(np.float32)
+    r = np.abs(r)
+    az = (rng.random(r.size) * 2.0 - 1.0) * np.pi
+    for rr, aa in ((r, az.astype(np.float32)), (r.astype(np.float64), az)):
+        cell = grid.cells(rr, aa)
+        # The edges as the grid holds them (float32).
+        ring = np.clip(np.searchsorted(e.astype(rr.dtype), rr, side='right') - 1, 0,
+                       grid.rings - 1)
+        assert cell.dtype == np.int64
+        np.testing.assert_array_equal(cell // grid.sectors, ring)
+        assert np.all((cell % grid.sectors >= 0) & (cell % grid.sectors < grid.sectors))
+
+
+def test_a_lone_far_return_changes_nothing_of_the_ground_nearer() -> None:
+    # The cell-level work stops a ring beyond the farthest point; one return far off (high up,
+    # out of the plane band, in a pixel of its own) makes it run over the whole grid instead.
+    from ros_cw_safety.extraction.ground import GroundEstimator
+
+    pts, _ = revolution(Scene(boxes=BOXES), seed=4)
+    far = np.zeros(1, dtype=pts.dtype)
+    far['x'], far['z'], far['ring'] = 95.0, 3.0, 15
+    both = np.concatenate([pts, far])
+    cfg = GroundConfig()
+    # The plane fit's subset stride is the same for both (n // (4 * sample points)).
+    per = 4 * cfg.ransac_sample_points
+    assert pts.shape[0] // per == both.shape[0] // per
+    out = []
+    for p in (pts, both):
+        xyz = np.stack([p['x'], p['y'], p['z']], axis=1)
+        ri = project(xyz, p['intensity'], p['ring'], azimuth_resolution_deg=0.2,
+                     min_range_m=0.8, max_range_m=100.0)
+        out.append(GroundEstimator(cfg).estimate(xyz, ri))
+    near, full = out
+    n = pts.shape[0]
+    assert full.cell[n] // GroundEstimator(cfg).grid.sectors == 27
+    assert near.plane.d == full.plane.d and np.array_equal(near.plane.normal, full.plane.normal)
+    for name in ('is_ground', 'noise', 'vertical', 'height_m', 'above_ground_m'):
+        np.testing.assert_array_equal(getattr(near, name), getattr(full, name)[:n], name)
+    np.testing.assert_array_equal(near.cell_ground_m, full.cell_ground_m)
+    assert near.n_ground_cells == full.n_ground_cells > 0
