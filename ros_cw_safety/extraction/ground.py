@@ -328,11 +328,16 @@ class GroundEstimator:
             r = sx * normal[0] + sy * normal[1] + sz * normal[2] + dd
             sel = np.flatnonzero(np.abs(r) < cfg.plane_inlier_m)
             inliers = sel.size
-            if inliers < 10 or (prev is not None and np.array_equal(sel, prev)):
+            if inliers < 10 or (prev is not None and inliers == prev.size
+                                and bool((sel == prev).all())):
                 break  # too few, or the same inliers again: the same fit
             prev = sel
-            q = np.stack([sx[sel], sy[sel], sz[sel]])
-            c = q.mean(axis=1)
+            q = np.empty((3, inliers))
+            np.take(sx, sel, out=q[0])
+            np.take(sy, sel, out=q[1])
+            np.take(sz, sel, out=q[2])
+            # The mean as np.mean computes it (sum, then a division), without its overhead.
+            c = q.sum(axis=1) / inliers
             q -= c[:, None]
             _, v = np.linalg.eigh(q @ q.T)
             normal = v[:, 0] * (1.0 if v[2, 0] >= 0 else -1.0)
