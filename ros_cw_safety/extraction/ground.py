@@ -363,10 +363,11 @@ class GroundEstimator:
         # On the dense 16 x W image (one point per pixel; dual pairs share their pixel's flag).
         idx = ri.index
         have = idx >= 0
-        j = np.maximum(idx, 0)
         # Pixels of one column share their azimuth (to a column width): the horizontal
-        # distance between them is the difference of their horizontal ranges.
-        hi, ri_ = h[j], ri.range_xy_m[j] * np.float32(self._tan_vertical)
+        # distance between them is the difference of their horizontal ranges. (np.take
+        # clips the -1 of pixels without a return to point 0, as np.maximum(idx, 0) did.)
+        hi = np.take(h, idx, mode='clip')
+        ri_ = np.take(ri.range_xy_m, idx, mode='clip') * np.float32(self._tan_vertical)
         dz = hi[1:] - hi[:-1]  # segment from row k to row k + 1
         adz = np.abs(dz)
         seg = have[1:] & have[:-1]
