@@ -36,6 +36,8 @@ from ros_cw_safety.extraction.config import BackgroundConfig
 # The nine ground columns round a column (mark_agents).
 _AROUND_X = np.repeat(np.arange(-1, 2), 3)
 _AROUND_Y = np.tile(np.arange(-1, 2), 3)
+# The columns either side of a voxel's (hold_occluded).
+_FIVE_COLUMNS = np.arange(-2, 3)
 
 
 class StaticMap:
@@ -173,19 +175,21 @@ class StaticMap:
         nz, nxy = self._nz, self._nxy
         iz = j % nz
         ixy = j // nz
-        c = np.stack([(ixy // nxy - nxy // 2 + 0.5) * v, (ixy % nxy - nxy // 2 + 0.5) * v,
-                      (iz - nz // 2 + 0.5) * v], axis=1)
+        # Voxel centres as columns (fewer calls than an (n, 3) array for these few voxels).
+        cx = (ixy // nxy - nxy // 2 + 0.5) * v
+        cy = (ixy % nxy - nxy // 2 + 0.5) * v
+        cz = (iz - nz // 2 + 0.5) * v
         if pose is not None:
-            c = (c - pose[:3, 3]) @ pose[:3, :3]
-        r = np.linalg.norm(c, axis=1)
+            cx, cy, cz = ((np.stack([cx, cy, cz], axis=1) - pose[:3, 3]) @ pose[:3, :3]).T
+        r = np.sqrt(cx * cx + cy * cy + cz * cz)
         w = width
-        col = ((np.arctan2(c[:, 1], c[:, 0]) * (w / (2.0 * np.pi))).astype(np.int64)) % w
-        elev = np.degrees(np.arctan2(c[:, 2], np.hypot(c[:, 0], c[:, 1])))
+        col = ((np.arctan2(cy, cx) * (w / (2.0 * np.pi))).astype(np.int64)) % w
+        elev = np.degrees(np.arctan2(cz, np.hypot(cx, cy)))
         row = np.clip(np.round((elev + 15.0) / 2.0), 0, 15).astype(np.int64)
         # The voxel spans a few columns: hidden when the nearest return over them is well in
         # front of it (the five columns looked up at once).
-        cols = (col[:, None] + np.arange(-2, 3)) % w
-        near = range_at(np.broadcast_to(row[:, None], cols.shape), cols).min(axis=1)
+        cols = (col[:, None] + _FIVE_COLUMNS) % w
+        near = range_at(row[:, None], cols).min(axis=1)
         hidden = j[near < r - 2.0 * v]
         # Held: the time it was hidden does not count against it.
         self._last_s[hidden] = now
