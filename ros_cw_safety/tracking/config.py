@@ -47,6 +47,15 @@ class TrackerConfig:
     confirm_window: int = field(default=5, metadata=meta(
         'N of the M-of-N confirmation: revolutions in which M detections must fall.',
         min=1, max=100))
+    worker_recent_window: int = field(default=10, metadata=meta(
+        'N of the recent worker vote: revolutions looked back on (see worker_recent_hits).',
+        min=1, max=60))
+    worker_recent_hits: int = field(default=8, metadata=meta(
+        'A track labelled worker in this many of its last worker_recent_window revolutions is '
+        'a worker whatever the vote over its history (a worker seen in part for seconds, legs '
+        'hidden, had a track voted other that stayed other once he was seen whole: fixed_site '
+        'w4 in the motion area without DANGER for 3 s; 3 of 5 also turned machine parts into '
+        'workers: false DANGER 1/2/1 -> 4/5/5 on seeds 0-2); 0 disables.', min=0, max=60))
     occlusion_hold_s: float = field(default=3.0, metadata=meta(
         'How long a confirmed track coasts (predicted, flagged occluded) without a detection '
         'before it is deleted, s (a worker behind a truck; Autoware\'s 1 s is too short; a '
@@ -143,6 +152,10 @@ class TrackerConfig:
             raise ConfigError(
                 f'confirm_hits: must be <= confirm_window ({self.confirm_window}), '
                 f'got {self.confirm_hits}')
+        if self.worker_recent_hits > self.worker_recent_window:
+            raise ConfigError(
+                f'worker_recent_hits: must be <= worker_recent_window '
+                f'({self.worker_recent_window}), got {self.worker_recent_hits}')
         if self.stopping_speed_mps > self.moving_speed_mps:
             raise ConfigError(
                 f'stopping_speed_mps: must be <= moving_speed_mps ({self.moving_speed_mps}), '

@@ -226,6 +226,7 @@ class Tracker:
         self._r = c.measurement_std_m ** 2
         self._qs_ratio = (c.status_accel_std_mps2 / c.process_accel_std_mps2) ** 2
         self._win_mask = (1 << c.confirm_window) - 1
+        self._recent_mask = (1 << c.worker_recent_window) - 1
         self._next_id = 1
         self.counters = TrackerCounters()
         self._clear()
@@ -250,6 +251,7 @@ class Tracker:
             'id': np.zeros(n, np.int64), 'born_ns': np.zeros(n, np.int64),
             'last_seen_ns': np.zeros(n, np.int64), 'last_xy': np.zeros((n, 2)),
             'window': np.zeros(n, np.int64),  # bit k: detected k revolutions ago
+            'worker_bits': np.zeros(n, np.int64),  # bit k: labelled worker k revolutions ago
             'revs': np.zeros(n, np.int64),  # revolutions since birth
             'hits': np.zeros(n, np.int64), 'votes': np.zeros((n, _N_CLASSES)),
             'klass': np.zeros(n, np.int64), 'size': np.zeros((n, 3)),
@@ -259,6 +261,7 @@ class Tracker:
             'sitting': np.zeros(n, bool),
             'was_worker': np.zeros(n, bool),  # has been a confirmed worker (re-id done once)
             'reid_ns': np.zeros(n, np.int64),  # stamp of a re-identification on probation
+            'reid_undone': np.zeros(n, np.int64),  # id given back in probation (0: none)
         }
 
     def reset(self) -> None:
@@ -341,6 +344,7 @@ class Tracker:
         matched[ti] = True
         st = self._s
         st['window'] = ((st['window'] << 1) | matched) & self._win_mask
+        st['worker_bits'] = (st['worker_bits'] << 1) & self._recent_mask
         st['revs'] += 1
         if len(ti):
             # A detection describes its scan time: back to the stamp along the track.
@@ -456,17 +460,23 @@ class Tracker:
         self._trails = [t for t, k in zip(self._trails, keep.tolist(), strict=True) if k]
 
     def _reidentify(self, i: int, stamp_ns: int) -> None:
-        # The nearest lost worker track that the worker could have walked from (workers only:
-        # statics and the bucket are re-found where they were anyway).
+        # The lost worker track that the worker could most easily have walked from: the least
+        # fraction of the walking bound (workers only: statics and the bucket are re-found
+        # where they were anyway). Nearest first gave w3's id (lost 5 s before, 4.6 m away)
+        # to w4 (lost 9 s before, 5.3 m away) on fixed_site. The id this track held before
+        # its probation undid it comes first.
         c = self.config
         st = self._s
-        best, best_d = None, math.inf
+        best, best_key = None, math.inf
         for k, lost in enumerate(self._lost):
             gap_s = (stamp_ns - lost['last_seen_ns']) * 1e-9
             d = float(np.hypot(*(st['last_xy'][i] - lost['last_xy'])))
-            reach = min(c.reid_speed_mps * gap_s + c.reid_slack_m, c.reid_max_m)
-            if d <= reach and d < best_d:
-                best, best_d = k, d
+            bound = c.reid_speed_mps * gap_s + c.reid_slack_m
+            if d > min(bound, c.reid_max_m):
+                continue
+            key = -1.0 if lost['id'] == st['reid_undone'][i] else d / bound
+            if key < best_key:
+                best, best_key = k, key
         if best is None:
             return
         lost = self._lost.pop(best)
@@ -487,6 +497,7 @@ class Tracker:
             if st['klass'][i] != CLASS_WORKER:
                 lost, own_id, own_born = self._provisional.pop(tid)
                 st['id'][i], st['born_ns'][i] = own_id, own_born
+                st['reid_undone'][i] = lost['id']
                 self._lost.append(lost)
                 # A worker who crouched (voted other) may be re-identified once he is a
                 # worker again.
@@ -605,6 +616,14 @@ class Tracker:
         k = np.arange(len(ti))
         # Ties keep the current class so the label does not flicker.
         st['klass'][ti] = np.where(votes[k, best] > votes[k, cur], best, cur)
+        # Labelled worker in most recent revolutions, a track is a worker whatever its history
+        # says: a worker seen only in part for seconds (legs hidden, climbing out of the pit)
+        # got a track voted other, and stayed other once seen whole (fixed_site: w4 standing
+        # in the motion area, no DANGER for 3 s).
+        st['worker_bits'][ti] |= klass == CLASS_WORKER
+        if c.worker_recent_hits > 0:
+            recent = np.bitwise_count(st['worker_bits'][ti]) >= c.worker_recent_hits
+            st['klass'][ti[recent]] = CLASS_WORKER
         a = self._alpha(dt, c.height_smoothing_s)
         st['size'][ti] += a * (size - st['size'][ti])
         st['z'][ti] += a * (zc - st['z'][ti])
@@ -646,6 +665,7 @@ class Tracker:
         new['last_seen_ns'][:] = stamp_ns
         new['last_xy'] = z.copy()
         new['window'][:] = 1
+        new['worker_bits'][:] = klass == CLASS_WORKER
         new['revs'][:] = 1
         new['hits'][:] = 1
         new['votes'][np.arange(n), klass] = 1.0

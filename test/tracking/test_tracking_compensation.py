@@ -145,6 +145,44 @@ def test_a_reidentified_worker_who_crouches_in_probation_gets_the_id_again_stand
     assert t.object_class == 'worker' and t.id == first.id
 
 
+def test_a_track_whose_reidentification_was_undone_gets_the_same_id_again_first() -> None:
+    # Two workers lost; the track that took (and gave back) a's id, nearer b's last place
+    # when it stands up, takes a's id again, not b's.
+    tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0, reid_probation_s=2.0,
+                                    reid_max_m=8.0))
+    for k in range(10):
+        out = tracker.update(candidates([(0.0, 0.0), (6.0, 0.0)]), stamp(k), np.eye(4))
+    ids = {round(t.x): t.id for t in out}
+    _hide(tracker, 10, 50)
+    (back,) = _walk(tracker, (1.0, 0.0), 60, 5)
+    assert back.id == ids[0]
+    rows = []
+    for k in range(65, 120):  # crouches (other) and shuffles over towards b's last place
+        x = 1.0 + min(k - 65, 25) * 0.1
+        rows = [(x, 0.0, 1.0 if k < 100 else 1.7, CLASS_OTHER if k < 100 else CLASS_WORKER)]
+        (t,) = tracker.update(candidates(rows), stamp(k), np.eye(4))
+        if k == 99:
+            assert t.id not in ids.values()
+    assert t.object_class == 'worker' and t.id == ids[0]
+
+
+def test_reidentification_takes_the_worker_who_walked_the_least_fraction_of_his_bound() -> None:
+    # Worker a is lost at (0, 0), worker b 4 s later at (9, 0); 7.6 s after a was last seen a
+    # worker turns up at (4.6, 0): nearer b (4.4 m in 3.6 s, 0.69 of the bound) but an
+    # easier walk for a (4.6 m in 7.6 s, 0.37).
+    tracker = Tracker(TrackerConfig(occlusion_hold_s=3.0, reid_max_m=8.0))
+    ids = {}
+    for k in range(90):
+        rows = ([(0.0, 0.0)] if k < 10 else []) + ([(9.0, 0.0)] if k < 50 else [])
+        if k >= 85:
+            rows.append((4.6, 0.0))
+        out = tracker.update(candidates(rows), stamp(k), np.eye(4))
+        if k == 9:
+            ids = {round(t.x): t.id for t in out}
+    (back,) = out
+    assert back.id == ids[0] and back.id != ids[9]
+
+
 def test_reidentification_reach_grows_with_the_gap_up_to_a_limit() -> None:
     # Hidden 20 s: walking could have taken the worker 21 m away, but only 8 m is looked at.
     for far, same in (((15.0, 0.0), False), ((11.0, 3.0), True)):

@@ -205,6 +205,22 @@ def test_class_is_the_vote_over_the_tracks_history() -> None:
     assert {rev[0].object_class for rev in out[8:]} == {'worker'}
 
 
+def test_a_track_voted_other_is_a_worker_once_labelled_worker_in_most_recent_revolutions(
+) -> None:
+    # A worker seen only in part for 4 s (labelled other), then whole (labelled worker).
+    frames = [[(5.0, 0.0, 1.0, CLASS_OTHER if k < 40 else CLASS_WORKER)] for k in range(60)]
+    out = _run(Tracker(), frames)
+    classes = [rev[0].object_class if rev else None for rev in out]
+    assert set(classes[5:40]) == {'other'}
+    # 8 of the last 10 worker: a worker at revolution 47, not after 40 more (the vote).
+    assert classes.index('worker') == 47 and set(classes[47:]) == {'worker'}
+    out = _run(Tracker(TrackerConfig(worker_recent_hits=0)), frames)
+    assert {rev[0].object_class for rev in out[40:]} == {'other'}
+    # A part labelled worker now and then (3 of 10) stays what its history says.
+    frames = [[(5.0, 0.0, 1.0, CLASS_WORKER if k % 10 < 3 else CLASS_OTHER)] for k in range(60)]
+    assert {rev[0].object_class for rev in _run(Tracker(), frames)[10:]} == {'other'}
+
+
 def test_track_values_carry_exactly_the_contract_keys() -> None:
     tracker = Tracker()
     out = _run(tracker, [[(1.0, 2.0)]] * 5)
@@ -291,6 +307,7 @@ def test_candidates_to_odom_moves_centroid_and_box() -> None:
 
 @pytest.mark.parametrize(('kwargs', 'match'), [
     ({'confirm_hits': 6, 'confirm_window': 5}, 'confirm_hits'),
+    ({'worker_recent_hits': 11, 'worker_recent_window': 10}, 'worker_recent_hits'),
     ({'stopping_speed_mps': 0.9}, 'stopping_speed_mps'),
     ({'association': 'magic'}, 'association: must be one of'),
     ({'occlusion_hold_s': -1.0}, 'occlusion_hold_s'),
