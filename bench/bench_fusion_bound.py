@@ -227,7 +227,8 @@ def main() -> int:
     p.add_argument('--interval-s', type=float, default=1.0)
     p.add_argument('--antennas', type=int, choices=(1, 2), default=1)
     p.add_argument('--bias-sigma-db', type=float, default=3.0)
-    p.add_argument('--coast-s', type=float, default=4.0)
+    p.add_argument('--coast-s', type=float, default=3.0,
+                   help="occlusion hold of the tracks (the tracker's occlusion_hold_s)")
     p.add_argument('--vis-every', type=int, default=5)
     p.add_argument('--verbose', action='store_true')
     a = p.parse_args()

@@ -129,20 +129,30 @@ def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
             'update_ms': 1e3 * secs / max(1, len(data['revs']))}
 
 
+def _parse(default: object, text: str) -> object:
+    """A --set value of the type of the field's default (bool('False') would be True)."""
+    if isinstance(default, bool):
+        if text.lower() not in ('true', 'false', '1', '0'):
+            raise SystemExit(f'not a bool: {text}')
+        return text.lower() in ('true', '1')
+    return type(default)(text)
+
+
 def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument('--scenarios', nargs='+', default=['fixed_site', 'backhoe_swing', 'crowded'])
     p.add_argument('--seeds', nargs='+', default=['none'],
                    help="simulator seeds ('none': the scenario's own)")
     p.add_argument('--vis-every', type=int, default=5, help='cast visibility every N revs')
-    p.add_argument('--coast-s', type=float, default=4.0)
+    p.add_argument('--coast-s', type=float, default=3.0,
+                   help="occlusion hold of the tracks (the tracker's occlusion_hold_s)")
     p.add_argument('--track-sigma-m', type=float, default=0.05)
     p.add_argument('--no-cache', action='store_true')
     p.add_argument('--set', action='append', default=[], metavar='FIELD=VALUE',
                    help='FusionConfig override, e.g. --set match_llr=5')
     p.add_argument('--verbose', action='store_true', help='per-worker times to first correct')
     args = p.parse_args()
-    cfg = FusionConfig(**{k: type(getattr(FusionConfig(), k))(v) for k, v in (
+    cfg = FusionConfig(**{k: _parse(getattr(FusionConfig(), k), v) for k, v in (
         kv.split('=', 1) for kv in args.set)})
     for name in args.scenarios:
         accs, seen, precs, ttfcs, flips, named, never, ms = [], [], [], [], 0, 0.0, [], []
@@ -159,7 +169,8 @@ def main() -> int:
             never += r['never']
             ms.append(r['update_ms'])
             if args.verbose:
-                print(f'  {name} seed={sd}: ' + ' '.join(
+                print(f'  {name} seed={sd}: acc={r["accuracy"]:.3f} prec={r["precision"]:.3f} '
+                      + ' '.join(
                     f'{w}={v:.1f}' for w, v in sorted(r['ttfc'].items()))
                       + f' wrong_s={r["wrong_s"]}')
         print(f'{name}: seeds={len(args.seeds)} accuracy={np.nanmean(accs):.3f} '

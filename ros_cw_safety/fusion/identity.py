@@ -30,7 +30,16 @@ window:
    decisively against it stays penalised (``contradiction_memory_s``) after the window has
    slid past the evidence; and a track born where a matched track just ended inherits the
    label's prior (``handoff_llr``): the tracker re-acquired the same worker after an
-   occlusion.
+   occlusion;
+6. pairs of different ages must be comparable: every pair of a beacon is scored against one
+   "not tracked" fit of the beacon's whole window (shared out per sighting), the sightings
+   before a young track's birth are explained by the tracks that ended meanwhile (a chain of
+   ended tracks, as good as the data allow) rather than by "not tracked", "not tracked"
+   includes being hidden right behind a tracked person (that track's fit at the prior cost
+   ``occluded_llr``: two beacons that fit one track are AMBIGUOUS on it), and a new MATCHED
+   must beat every co-existing candidate track over their common time (a swap test).
+   Without these, workers walking one behind the other, whose tracks break and are re-born,
+   were named in a cycle by noise (crowded, tracker's 3 s occlusion hold).
 
 Per track the result is MATCHED (worker, confidence = posterior odds of the margin),
 AMBIGUOUS (a beacon could be this track but not decisively), NO_CANDIDATE (no fused beacon
@@ -149,6 +158,28 @@ class FusionConfig:
         'Time before its end that a track may already have been coasting unseen (the '
         "tracker's occlusion hold, tracking occlusion_hold_s): added to the gap of a "
         'hand-off.', min=0.0))
+    shared_free_baseline: bool = field(default=True, metadata=meta(
+        'Score every pair of a beacon against one "not tracked" fit of its whole window, '
+        'shared out per sighting, rather than a fit of the pair\'s own span: a line fitted to '
+        'a short span explains more than one fitted to the window, so a long track gained '
+        'evidence over a young one from the baseline alone.'))
+    occluded_llr: float = field(default=5.0, metadata=meta(
+        'Prior cost (nats) of a beacon\'s worker being unseen right behind a tracked person '
+        '(occluded by them: the beacon then fits that track as well as the track\'s own '
+        'beacon would): one of the beacon\'s "not tracked" explanations. Two beacons fitting '
+        'one track are then AMBIGUOUS on it, whichever fits better by noise; a lone match '
+        'gains at most this margin over it (0: not modelled).', min=0.0))
+    swap_test: bool = field(default=True, metadata=meta(
+        'A new MATCHED also needs the beacon to fit its track better by match_llr than any '
+        'other candidate track, over the time both tracks existed, counting the other '
+        "track's beacon the other way round (a swap): evidence from before a competitor's "
+        'birth compares the track with "not tracked" only, and two workers walking together '
+        'are told apart by noise there.'))
+    ghost_tracks: bool = field(default=True, metadata=meta(
+        'Tracks that ended within the window still explain the sightings of their time: a '
+        "beacon's evidence for a young track is weighed against its best chain of ended "
+        'tracks before that track was born, not against "not tracked" (a file of workers '
+        'whose tracks break and are re-born would otherwise be told apart by noise alone).'))
     switch_hold_s: float = field(default=5.0, metadata=meta(
         'After a match ends, neither its track nor its beacon is MATCHED to another partner '
         'for this long (a label change always passes through AMBIGUOUS).', min=0.0))
@@ -286,6 +317,12 @@ class IdentityFusion:
         self._silent: dict[int, str] = {}  # track -> its matched beacon that went silent
         self._released: dict[tuple[str, int], int] = {}  # ended match -> end stamp
         self._score_cache: dict[tuple[str, int], tuple[tuple, PairScore | None]] = {}
+        # Ended tracks kept while their history is inside the window: track -> series
+        self._ghosts: dict[int, _TrackSeries] = {}
+        self._ghost_cache: dict[tuple[str, int], dict[tuple, PairScore | None]] = {}
+        # span scores of the swap test: this update's and the previous one's
+        self._span_memo: dict[tuple, PairScore | None] = {}
+        self._span_memo_prev: dict[tuple, PairScore | None] = {}
         # "Not tracked" cost by its exact inputs (stamps + levels): the same for every track
         # that covers the same sightings of a beacon. This update's and the previous one's.
         self._free_memo: dict[bytes, float] = {}
@@ -354,6 +391,9 @@ class IdentityFusion:
                 s = self._tracks.pop(tid)
                 if s.xy:
                     self._ended[tid] = s.xy[-1][:2]
+                    if (self.cfg.ghost_tracks and len(s.t) >= 2
+                            and s.cls in self.cfg.candidate_classes):
+                        self._ghosts[tid] = s
                 self._born.pop(tid, None)
                 for k in [k for k in self._handoff if k[1] == tid]:
                     del self._handoff[k]
@@ -367,6 +407,10 @@ class IdentityFusion:
                 s.t.popleft()
                 s.xy.popleft()
                 s._arrays = None
+        for gid in [g for g, s in self._ghosts.items() if s.t[-1] < horizon]:
+            del self._ghosts[gid]
+            for k in [k for k in self._ghost_cache if k[1] == gid]:
+                del self._ghost_cache[k]
         for key in list(self._beacons):
             s = self._beacons[key]
             while s.t and s.t[0] < horizon:
@@ -438,9 +482,14 @@ class IdentityFusion:
         return loss, blocked, walking
 
     def score(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
-              track: _TrackSeries, prior: tuple[float, float] | None = None
-              ) -> PairScore | None:
-        """Fit of a beacon window to a track; None without enough co-observation."""
+              track: _TrackSeries, prior: tuple[float, float] | None = None,
+              base: tuple[np.ndarray, np.ndarray] | None = None) -> PairScore | None:
+        """
+        Fit of a beacon window to a track; None without enough co-observation.
+
+        ``base``: (weight, "not tracked" cost) per sighting of ``t`` from the beacon's
+        whole-window fit (:meth:`free_baseline`); without it the pair's own span is fitted.
+        """
         cfg = self.cfg
         tt, xy = track.arrays()
         if tt.size < 2:
@@ -459,7 +508,7 @@ class IdentityFusion:
         loss, blocked, walking = self.channel(tt, xy, t_ok)
         level = rss[inside][ok] - tx[inside][ok]
         r0 = level + loss  # residual before body loss
-        w = self._weights(t_ok)
+        w = self._weights(t_ok) if base is None else base[0][inside][ok]
         # The track hypothesis: residuals around a tag bias with the learned (or default)
         # prior; the alternative "not tracked": the beacon's own level, constant, anywhere on
         # the site. A track wins by predicting the level and, above all, the trend.
@@ -482,14 +531,16 @@ class IdentityFusion:
         else:
             bias, c_track, mean_loss = (float(v) for v in self._robust_fit(
                 r0 + cfg.body_loss_db * blocked, w, mu, sigma_b))
-        c_free = self._free_fit(level, w, t_ok)
+        c_free = (self._free_fit(level, w, t_ok) if base is None
+                  else float(base[1][inside][ok].sum()))
         cost = c_track - c_free - cfg.tagged_track_llr
         # Standing stretches carry no walking heading, so the facing chosen does not enter.
         trend = float(np.ptp(loss + cfg.body_loss_db * blocked * walking))
         return PairScore(int(r0.size), mean_loss, bias, cost, trend)
 
     def _cached_score(self, key: str, tid: int, t: np.ndarray, rss: np.ndarray,
-                      tx: np.ndarray, prior: tuple[float, float] | None) -> PairScore | None:
+                      tx: np.ndarray, prior: tuple[float, float] | None,
+                      base: tuple[np.ndarray, np.ndarray] | None = None) -> PairScore | None:
         """
         :meth:`score`, reused while neither the window nor the prior changed.
 
@@ -504,10 +555,76 @@ class IdentityFusion:
         hit = self._score_cache.get((key, tid))
         if hit is not None and hit[0] == k:
             return hit[1]
-        sc = self.score(t, rss, tx, track, prior)
+        sc = self.score(t, rss, tx, track, prior, base)
         if tt[-1] >= t[-1] + 0.5 * self.cfg.heading_window_s * 1e9:
             self._score_cache[(key, tid)] = (k, sc)
         return sc
+
+    def _ghost_chain(self, key: str, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
+                     t_cut: int, prior: tuple[float, float] | None,
+                     base: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+        """
+        Best explanation by ended tracks of a beacon's sightings before ``t_cut``.
+
+        Nats against "not tracked", <= 0: non-overlapping tracks (one person's), a chain of
+        segments.
+
+        No exclusivity among beacons: an ended track may explain several beacons, so this
+        only ever weakens evidence (the alternative is made as strong as the data allow).
+        """
+        cfg = self.cfg
+        if not self._ghosts:
+            return 0.0
+        segs = []
+        for gid, g in self._ghosts.items():
+            gt, _ = g.arrays()
+            if gt[0] >= t_cut:
+                continue
+            sel = (t >= gt[0]) & (t <= gt[-1]) & (t < t_cut)
+            if int(sel.sum()) < cfg.min_samples:
+                continue
+            ts = t[sel]
+            # the baseline follows from the whole window: it is part of the key
+            k = (int(ts[0]), int(ts[-1]), int(ts.size), prior) + (
+                () if base is None else (int(t[0]), int(t[-1]), int(t.size)))
+            cache = self._ghost_cache.setdefault((key, gid), {})
+            if k in cache:
+                sc = cache[k]
+            else:
+                sc = self.score(ts, rss[sel], tx[sel], g, prior,
+                                None if base is None else (base[0][sel], base[1][sel]))
+                if len(cache) > 16:
+                    cache.clear()
+                cache[k] = sc
+            if sc is None or sc.mean_loss > cfg.max_cost:
+                continue
+            # the tagged-track prior is the current track's, not the history's
+            c = sc.cost + cfg.tagged_track_llr
+            if c < 0.0:
+                segs.append((int(ts[0]), int(ts[-1]), c))
+        if not segs:
+            return 0.0
+        # weighted interval scheduling: the cheapest set of segments that do not overlap
+        segs.sort(key=lambda x: x[1])
+        ends = [e for _, e, _ in segs]
+        best = [0.0] * (len(segs) + 1)
+        for n, (a, _e, c) in enumerate(segs):
+            prev = int(np.searchsorted(ends, a, side='left'))  # segments ending before a
+            best[n + 1] = min(best[n], best[prev] + c)
+        return best[-1]
+
+    def free_baseline(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """
+        (weight, "not tracked" cost in nats) per sighting of a beacon window.
+
+        One fit of the whole window, its prior and Occam terms shared out by weight, so that
+        every pair of the beacon is scored against the same baseline.
+        """
+        w = self._weights(t)
+        if t.size == 0:
+            return w, np.zeros(0)
+        return w, self._fit_free(rss - tx, w, t, per_sample=True)
 
     def _free_fit(self, r: np.ndarray, w: np.ndarray, t: np.ndarray) -> float:
         """:meth:`_fit_free`, memoised on its exact inputs (``w`` follows from ``t``)."""
@@ -520,7 +637,8 @@ class IdentityFusion:
             self._free_memo[key] = c
         return c
 
-    def _fit_free(self, r: np.ndarray, w: np.ndarray, t: np.ndarray) -> float:
+    def _fit_free(self, r: np.ndarray, w: np.ndarray, t: np.ndarray,
+                  per_sample: bool = False) -> float | np.ndarray:
         """
         Cost (nats) of "not tracked": the beacon's level follows a line of its own.
 
@@ -544,6 +662,8 @@ class IdentityFusion:
         dev = theta - m
         A = (X.T * w) @ X / sig2 + P
         occam = 0.5 * (np.linalg.slogdet(A)[1] - np.linalg.slogdet(P)[1])
+        if per_sample:
+            return w * loss + (0.5 * dev @ P @ dev + occam) * w / max(float(w.sum()), 1e-9)
         return float(np.sum(w * loss) + 0.5 * dev @ P @ dev + occam)
 
     def _robust_fit(self, r: np.ndarray, w: np.ndarray, mu: float,
@@ -586,6 +706,7 @@ class IdentityFusion:
         cfg = self.cfg
         self.counters['updates'] += 1
         self._free_memo_prev, self._free_memo = self._free_memo, {}
+        self._span_memo_prev, self._span_memo = self._span_memo, {}
         self._add_tracks(tracks, stamp_ns, antenna_xy)
         self._trim(stamp_ns, {t.track_id for t in tracks})
         ids = [t.track_id for t in tracks]
@@ -622,8 +743,10 @@ class IdentityFusion:
         # beacon's track just ended): the assignment maximises the joint likelihood.
         cost = np.full((nb, nk + nb), _BIG)
         pair_cost = np.full((nb, nk), _BIG)
+        own_cost = np.full((nb, nk), _BIG)  # the pair's own fit, before memory and history
         biases = np.zeros((nb, nk))
         trends = np.zeros((nb, nk))
+        wins: list[tuple] = []
         for i, key in enumerate(live_beacons):
             t, rss, tx = self._beacon_window(self._beacons[key], stamp_ns)
             lost = self._lost.get(key)
@@ -635,19 +758,38 @@ class IdentityFusion:
             prior = self._bias.get(key)
             if prior is not None:  # quantised: scores stay cached while it barely moves
                 prior = (round(prior[0], 1), float(min(round(prior[1]), cfg.bias_learning_s)))
+            ghost_all = None
+            base = self.free_baseline(t, rss, tx) if cfg.shared_free_baseline else None
+            wins.append((key, t, rss, tx, prior, base))
             for j, tid in enumerate(cand_tracks):
-                sc = self._cached_score(key, tid, t, rss, tx, prior)
+                sc = self._cached_score(key, tid, t, rss, tx, prior, base)
                 if sc is None:
                     continue
                 c = self._remember(key, tid, sc.cost if sc.mean_loss <= cfg.max_cost
                                    else _GATED, stamp_ns)
                 if sc.mean_loss > cfg.max_cost:
                     continue
+                own_cost[i, j] = sc.cost
+                if self._ghosts and t.size:
+                    # On this track, the sightings before its birth are explained by ended
+                    # tracks at best; 'not tracked' by them all along: the difference is
+                    # the evidence this pair loses to the history (>= 0 up to noise).
+                    if ghost_all is None:
+                        ghost_all = self._ghost_chain(key, t, rss, tx, int(t[-1]) + 1, prior,
+                                                      base)
+                    born = int(self._tracks[tid].arrays()[0][0])
+                    c += self._ghost_chain(key, t, rss, tx, born, prior, base) - ghost_all
                 biases[i, j] = sc.bias_db
                 trends[i, j] = sc.trend_db
                 pair_cost[i, j] = c
                 cost[i, j] = c - (cfg.hold_bonus_llr if self._held.get(key) == tid
                                         else 0.0) - self._handoff.get((key, tid), 0.0)
+        if cfg.occluded_llr > 0.0 and nk:
+            # 'not tracked' includes 'hidden behind a tracked person': that person's fit
+            # (shared by any number of beacons) at the prior cost of the occlusion
+            hidden = pair_cost.min(axis=1) + cfg.occluded_llr
+            d = np.arange(nb)
+            cost[d, nk + d] = np.minimum(cost[d, nk + d], hidden)
         # A track MATCHED to beacon B stays B's while B's own evidence for it holds: another
         # beacon fitting it slightly better (a lost worker's beacon, say) cannot take it.
         col = {tid: j for j, tid in enumerate(cand_tracks)}
@@ -685,6 +827,10 @@ class IdentityFusion:
                 switching = not held and not handoff and (
                     key in blocked_beacons or tid in blocked_tracks
                     or trends[i, j] < cfg.min_trend_db)
+                if (cfg.swap_test and not held and not handoff and not switching
+                        and margin >= cfg.match_llr):
+                    switching = not self._separable(i, j, rows, cols, wins, own_cost,
+                                                    cand_tracks)
                 if margin >= (cfg.keep_llr if held else cfg.match_llr) and not switching:
                     matched[key] = tid
                     self._lost.pop(key, None)
@@ -734,6 +880,61 @@ class IdentityFusion:
             st = beacon_status.get(key, contract.IDENTITY_STALE)
             reports.append(BeaconReport(key, st, s.distance_m, s.t[-1], s.worker))
         return FusionResult(stamp_ns, result_tracks, reports)
+
+    def _span_score(self, win: tuple, tid: int, lo: int, hi: int) -> PairScore | None:
+        """A beacon window's fit to a track over the sightings in [lo, hi] only."""
+        key, t, rss, tx, prior, base = win
+        sel = (t >= lo) & (t <= hi)
+        if int(sel.sum()) < self.cfg.min_samples:
+            return None
+        ts = t[sel]
+        track = self._tracks[tid]
+        tt, _ = track.arrays()
+        final = bool(tt[-1] >= ts[-1] + 0.5 * self.cfg.heading_window_s * 1e9)
+        k = (key, tid, int(ts[0]), int(ts[-1]), int(ts.size), prior, int(t[0]), int(t[-1]),
+             int(t.size), int(tt[0]), final or int(tt[-1]))
+        if k in self._span_memo:
+            return self._span_memo[k]
+        sc = self._span_memo_prev.get(k, False)
+        if sc is False:
+            sc = self.score(ts, rss[sel], tx[sel], track, prior,
+                            None if base is None else (base[0][sel], base[1][sel]))
+        self._span_memo[k] = sc
+        return sc
+
+    def _separable(self, i: int, j: int, rows: np.ndarray, cols: np.ndarray, wins: list,
+                   own_cost: np.ndarray, cand_tracks: list[int]) -> bool:
+        """
+        Whether beacon ``i`` fits track ``j`` better than every other candidate track.
+
+        Over the time both tracks existed, by match_llr, the other track's beacon (if any)
+        counted the other way round. Same beacon, same sightings on both sides: no
+        baseline enters.
+        """
+        nk = len(cand_tracks)
+        on = {int(c): int(r) for r, c in zip(rows, cols, strict=True) if c < nk}
+        tid = cand_tracks[j]
+        tt = self._tracks[tid].arrays()[0]
+        for j2, tid2 in enumerate(cand_tracks):
+            if j2 == j:
+                continue
+            i2 = on.get(j2)
+            # a swap whose pairs fit no better than 'not tracked' is no alternative
+            if own_cost[i, j2] >= 0.0 or (i2 is not None and own_cost[i2, j] >= 0.0):
+                continue
+            tt2 = self._tracks[tid2].arrays()[0]
+            lo, hi = max(int(tt[0]), int(tt2[0])), min(int(tt[-1]), int(tt2[-1]))
+            if hi <= lo:
+                continue  # never co-existed: the track histories do not compete
+            d = 0.0
+            for r, ja, jb in ((i, j2, j),) + (() if i2 is None else ((i2, j, j2),)):
+                a = self._span_score(wins[r], cand_tracks[ja], lo, hi)
+                b = self._span_score(wins[r], cand_tracks[jb], lo, hi)
+                if a is not None and b is not None:
+                    d += a.cost - b.cost
+            if d < self.cfg.match_llr:
+                return False
+        return True
 
     def _remember(self, beacon: str, tid: int, cost: float, stamp_ns: int) -> float:
         """
