@@ -25,15 +25,8 @@ _FRONT_MIN_LENGTH_M = 1.5
 _ARM_MAX_WIDTH_M = 0.35
 _BITS = 21
 _BIAS = 1 << (_BITS - 1)
-
-
-def _offset_key(off: np.ndarray) -> int:
-    return int((off[0] << (2 * _BITS)) + (off[1] << _BITS) + off[2])
-
-
-# The four neighbour columns (dx, dy) of the half-neighbourhood, at dz = -1, as key offsets.
-_COLUMN_OFFSET_KEYS = tuple(_offset_key(np.array((dx, dy, -1)))
-                            for dx, dy in ((0, 1), (1, -1), (1, 0), (1, 1)))
+# The four neighbour columns (dx, dy) of the half-neighbourhood, searched at dz = -1.
+_COLUMN_STEPS = ((0, 1), (1, -1), (1, 0), (1, 1))
 
 
 def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
@@ -46,9 +39,13 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
     paths fully, so the number of components joined by edges at least halves per round
     (two rounds on a revolution's voxels); twice as fast as building a sparse matrix.
     """
-    lab = np.arange(n, dtype=np.int64)
-    a = np.asarray(a, dtype=np.int64)
-    b = np.asarray(b, dtype=np.int64)
+    lab = _hook(np.arange(n, dtype=np.int64), np.asarray(a, dtype=np.int64),
+                np.asarray(b, dtype=np.int64))
+    return _number(lab)
+
+
+def _hook(lab: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The union-find rounds of :func:`components` from pointers ``lab`` (lab[x] <= x)."""
     while a.size:
         la, lb = lab[a], lab[b]
         differ = np.flatnonzero(la != lb)
@@ -58,14 +55,24 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
         a, b, la, lb = a[differ], b[differ], la[differ], lb[differ]
         # lab[x] <= x always holds, so the pointers never cycle.
         np.minimum.at(lab, np.maximum(la, lb), np.minimum(la, lb))
-        while True:
-            nxt = lab[lab]
-            if np.array_equal(nxt, lab):
-                break
-            lab = nxt[nxt]  # two jumps per test: chains along a wall run hundreds deep
-    root = lab == np.arange(n)
+        lab = _compress(lab)
+    return lab
+
+
+def _compress(lab: np.ndarray) -> np.ndarray:
+    """Every pointer onto its root."""
+    while True:
+        nxt = lab[lab]
+        if np.array_equal(nxt, lab):
+            return lab
+        lab = nxt[nxt]  # two jumps per test: chains along a wall run hundreds deep
+
+
+def _number(lab: np.ndarray) -> tuple[int, np.ndarray]:
+    """(K, component of each node) from root pointers, numbered by the roots (lowest nodes)."""
+    root = lab == np.arange(lab.shape[0])
     ids = np.cumsum(root) - 1
-    return int(root.sum()), ids[lab]
+    return int(np.count_nonzero(root)), ids[lab]
 
 
 @dataclass
@@ -93,6 +100,38 @@ def voxel_keys(xyz: np.ndarray, voxel_size_m: float) -> np.ndarray:
     return (v[:, 0] << (2 * _BITS)) | (v[:, 1] << _BITS) | v[:, 2]
 
 
+def _grid(cols: np.ndarray, voxel_size_m: float) -> tuple[np.ndarray, np.ndarray | None,
+                                                          int, int]:
+    """
+    Voxel keys of points ``cols`` (3, n) packed into as few bits as their extent needs.
+
+    Returns (keys (n,), origin (3,) int64 or None, shift of y, shift of z). The voxels are
+    those of :func:`voxel_keys` (the same float64 division and floor) and the keys sort in
+    the same order (x, then y, then z), but int32 keys sort and compare faster than int64.
+    Each axis keeps a free voxel below and above the extent, so a neighbour offset never
+    carries into the next axis. Far off or wider than 31 bits: origin None and the packed
+    keys of :func:`voxel_keys` themselves.
+    """
+    v = cols.astype(np.float64)
+    np.divide(v, voxel_size_m, out=v)
+    np.floor(v, out=v)
+    lo = v.min(axis=1)
+    hi = v.max(axis=1)
+    bits = [int(s).bit_length() for s in hi - lo + 2]
+    if sum(bits) <= 31 and lo.min() + _BIAS >= 0 and hi.max() + _BIAS < 1 << _BITS:
+        org = lo - 1
+        v -= org[:, None]
+        vi = v.astype(np.int32)
+        sz, sy = bits[2], bits[1] + bits[2]
+        vi[0] <<= sy
+        vi[1] <<= sz
+        vi[0] |= vi[1]
+        vi[0] |= vi[2]
+        return vi[0], org.astype(np.int64), sy, sz
+    vi = v.astype(np.int64) + _BIAS
+    return (vi[0] << (2 * _BITS)) | (vi[1] << _BITS) | vi[2], None, 2 * _BITS, _BITS
+
+
 def _sorted_positions(needles: np.ndarray, keys: np.ndarray, ar: np.ndarray) -> np.ndarray:
     """
     ``np.searchsorted(keys, needles)`` for sorted needles, by a merge (twice as fast).
@@ -112,30 +151,44 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
         z = np.zeros(0, dtype=np.int64)
         return Clusters(idx, z, z, z, np.zeros(0, np.int64), 0)
     pts = np.take(xyz, idx, axis=0)
-    keys = voxel_keys(pts.astype(np.float64), cfg.voxel_size_m)
-    ukeys, inverse = np.unique(keys, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    nv = ukeys.shape[0]
-    rows, cols = [], []
+    # Contiguous coordinate columns: per-point arithmetic on the strided columns of an (n, 3)
+    # array is several times slower.
+    cols = np.ascontiguousarray(pts.T)
+    keys, org, sy, sz = _grid(cols, cfg.voxel_size_m)
+    # The occupied voxels and each point's, by one sort (as np.unique does, less its
+    # overhead; the points come in scan order, which the stable sort's runs exploit).
+    order = np.argsort(keys, kind='stable')
+    sk = keys[order]
+    first = np.empty(sk.shape[0], dtype=bool)
+    first[0] = True
+    np.not_equal(sk[1:], sk[:-1], out=first[1:])
+    uk = sk[first]
+    inverse = np.empty(sk.shape[0], dtype=np.int64)
+    inverse[order] = np.cumsum(first) - 1
+    nv = uk.shape[0]
+    # Edges (lo, hi) with lo < hi (or one voxel twice): the first union-find round needs no
+    # gathers.
+    lo_list, hi_list = [], []
     # The 13 half-neighbourhood offsets: (0, 0, +1) is the next key when present; the other
     # twelve are 4 columns x dz in (-1, 0, +1), and keys of one column are consecutive in the
     # sorted order, so one position per column finds all three.
     if nv > 1:
-        up = np.flatnonzero(ukeys[1:] == ukeys[:-1] + 1)
-        rows.append(up)
-        cols.append(up + 1)
-    pad = np.concatenate([ukeys, np.full(3, np.iinfo(np.int64).max)])
+        up = np.flatnonzero(uk[1:] == uk[:-1] + 1)
+        lo_list.append(up)
+        hi_list.append(up + 1)
+    pad = np.concatenate([uk, np.full(3, np.iinfo(uk.dtype).max, dtype=uk.dtype)])
     ar = np.arange(nv)
-    for off in _COLUMN_OFFSET_KEYS:
-        base = ukeys + off
-        pos = _sorted_positions(base, ukeys, ar)
+    unsigned = np.uint32 if uk.dtype == np.int32 else np.uint64
+    for dx, dy in _COLUMN_STEPS:
+        base = uk + ((dx << sy) + (dy << sz) - 1)
+        pos = _sorted_positions(base, uk, ar)
         for j in range(3):
-            p = pos + j
+            p = pos + j if j else pos
             # 0 <= key - base <= 2, as one unsigned comparison.
-            hit = np.flatnonzero((pad[p] - base).view(np.uint64) <= 2)
+            hit = np.flatnonzero((pad[p] - base).view(unsigned) <= 2)
             if hit.size:
-                rows.append(hit)
-                cols.append(p[hit])
+                lo_list.append(hit)
+                hi_list.append(p[hit])
     if cfg.vertical_gap_factor > 0.0:
         # Range-image pass: the pixel one ring up in the same column.
         local = np.full(select.shape[0] + 1, -1, dtype=np.int64)
@@ -150,25 +203,36 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
         a = np.flatnonzero(up_local >= 0)
         if a.size:
             b = up_local[a]
-            pa, pb = np.take(pts, a, axis=0), np.take(pts, b, axis=0)
-            # Squared norms by columns (row-wise reductions of (n, 3) are slow).
-            d = pa - pb
-            gap2 = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
-            rng = np.sqrt(pa[:, 0] * pa[:, 0] + pa[:, 1] * pa[:, 1] + pa[:, 2] * pa[:, 2])
+            xa, ya, za = cols[0][a], cols[1][a], cols[2][a]
+            dxa, dya, dza = xa - cols[0][b], ya - cols[1][b], za - cols[2][b]
+            gap2 = dxa * dxa + dya * dya + dza * dza
+            rng = np.sqrt(xa * xa + ya * ya + za * za)
             lim = cfg.vertical_gap_factor * _RING_SPACING_RAD * rng + cfg.voxel_size_m
             link = np.flatnonzero(gap2 <= lim * lim)
-            rows.append(inverse[a[link]])
-            cols.append(inverse[b[link]])
-    if rows:
-        r = np.concatenate(rows)
-        c = np.concatenate(cols)
+            va, vb = inverse[a[link]], inverse[b[link]]
+            lo_list.append(np.minimum(va, vb))
+            hi_list.append(np.maximum(va, vb))
+    lab = np.arange(nv, dtype=np.int64)
+    if lo_list:
+        lo_e, hi_e = np.concatenate(lo_list), np.concatenate(hi_list)
+        # The first round of components(): every voxel is its own root.
+        np.minimum.at(lab, hi_e, lo_e)
+        lab = _hook(_compress(lab), lo_e, hi_e)
+    n, vlabel = _number(lab)
+    if org is None:
+        ukeys = uk
     else:
-        r = c = np.zeros(0, dtype=np.int64)
-    n, vlabel = components(nv, r, c)
-    vlabel = vlabel.astype(np.int64, copy=False)
+        # Back to the packed keys of voxel_keys (a few thousand voxels, not every point).
+        ukeys = ((((uk >> sy) + (org[0] + _BIAS)) << (2 * _BITS))
+                 | ((((uk >> sz) & ((1 << (sy - sz)) - 1)) + (org[1] + _BIAS)) << _BITS)
+                 | ((uk & ((1 << sz) - 1)) + (org[2] + _BIAS)))
+    label = vlabel[inverse]
     if cfg.merge_gap_m >= 0.0 and n > 1:
-        n, vlabel = _merge_columns(pts, vlabel[inverse], vlabel, n, cfg)
-    return Clusters(point_index=idx, label=vlabel[inverse], point_voxel=inverse,
+        n, merged = _merge_columns(pts, label, vlabel, n, cfg)
+        if merged is not vlabel:
+            vlabel = merged
+            label = vlabel[inverse]
+    return Clusters(point_index=idx, label=label, point_voxel=inverse,
                     voxel_label=vlabel, voxel_keys=ukeys, n_clusters=int(n))
 
 
@@ -178,7 +242,8 @@ def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: in
     Merge clusters stacked over one footprint (a person whose middle rings were occluded).
 
     Two clusters merge when their horizontal boxes overlap within ``merge_gap_m`` and the
-    vertical gap between them is at most ``merge_vertical_gap_m``.
+    vertical gap between them is at most ``merge_vertical_gap_m``. Returns ``vlabel``
+    itself when nothing merges.
     """
     # Any order within a cluster will do; labels that fit 16 bits sort by radix (O(n)).
     order = np.argsort(label.astype(np.uint16) if n <= 1 << 16 else label, kind='stable')
@@ -193,8 +258,19 @@ def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: in
     cand = np.flatnonzero(small)
     if cand.size < 2:
         return n, vlabel
-    a, b = np.triu_indices(cand.size, k=1)
-    ia, ib = cand[a], cand[b]
+    # Only pairs whose x-intervals overlap within g (not all pairs): sorted by x-lo, the
+    # partners of a box are the boxes after it that start by its x-hi + g (g >= 0, so the
+    # other half of the x-test holds for them).
+    cand = cand[np.argsort(lo[cand, 0], kind='stable')]
+    end = np.searchsorted(lo[cand, 0], hi[cand, 0] + g, side='right')
+    span = end - np.arange(1, cand.size + 1)
+    tot = int(span.sum())
+    if tot == 0:
+        return n, vlabel
+    first = np.repeat(np.arange(cand.size), span)
+    second = np.arange(tot) - np.repeat(np.cumsum(span) - span - np.arange(1, cand.size + 1),
+                                        span)
+    ia, ib = cand[first], cand[second]
     overlap = ((lo[ia, 0] <= hi[ib, 0] + g) & (lo[ib, 0] <= hi[ia, 0] + g)
                & (lo[ia, 1] <= hi[ib, 1] + g) & (lo[ib, 1] <= hi[ia, 1] + g))
     vgap = np.maximum(lo[ia, 2] - hi[ib, 2], lo[ib, 2] - hi[ia, 2])
