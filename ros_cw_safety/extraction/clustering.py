@@ -62,10 +62,12 @@ def _hook(lab: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _compress(lab: np.ndarray) -> np.ndarray:
     """Every pointer onto its root."""
     while True:
+        # Four jumps per test: chains along a wall run hundreds deep.
         nxt = lab[lab]
-        if np.array_equal(nxt, lab):
+        lab = nxt[nxt]
+        if (lab == nxt).all():
             return lab
-        lab = nxt[nxt]  # two jumps per test: chains along a wall run hundreds deep
+        lab = lab[lab]
 
 
 def _number(lab: np.ndarray) -> tuple[int, np.ndarray]:
@@ -228,7 +230,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
                  | ((uk & ((1 << sz) - 1)) + (org[2] + _BIAS)))
     label = vlabel[inverse]
     if cfg.merge_gap_m >= 0.0 and n > 1:
-        n, merged = _merge_columns(pts, label, vlabel, n, cfg)
+        n, merged = _merge_columns(cols, label, vlabel, n, cfg)
         if merged is not vlabel:
             vlabel = merged
             label = vlabel[inverse]
@@ -236,7 +238,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
                     voxel_label=vlabel, voxel_keys=ukeys, n_clusters=int(n))
 
 
-def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: int,
+def _merge_columns(cols: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: int,
                    cfg: ClusteringConfig) -> tuple[int, np.ndarray]:
     """
     Merge clusters stacked over one footprint (a person whose middle rings were occluded).
@@ -249,9 +251,10 @@ def _merge_columns(pts: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: in
     order = np.argsort(label.astype(np.uint16) if n <= 1 << 16 else label, kind='stable')
     cnt = np.bincount(label, minlength=n)
     starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
-    ps = np.take(pts, order, axis=0)
-    lo = np.minimum.reduceat(ps, starts, axis=0)
-    hi = np.maximum.reduceat(ps, starts, axis=0)
+    # Boxes (K, 3) from the sorted coordinate columns (contiguous rows reduce faster).
+    ps = np.take(cols, order, axis=1)
+    lo = np.minimum.reduceat(ps, starts, axis=1).T
+    hi = np.maximum.reduceat(ps, starts, axis=1).T
     g = cfg.merge_gap_m
     small = (hi[:, 0] - lo[:, 0] <= cfg.merge_max_footprint_m) & \
         (hi[:, 1] - lo[:, 1] <= cfg.merge_max_footprint_m)
