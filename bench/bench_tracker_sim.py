@@ -21,8 +21,9 @@ Where the MOT errors come from: ``--labels truth`` relabels the candidates from 
 the extraction's classification errors and keeps its misses and positions; ``--breakdown``
 sorts each miss and false positive (below). ``--alerts`` runs the geofence core on the track
 lists (zones.replay, with the geofence parameters the eval gives the scenario) and scores the
-alerts (recall, false DANGER events per 10 min, latency): a tracker or alert change measured on
-the whole scene, and on other seeds, without the graph.
+alerts (recall, false DANGER events per 10 min, latency, and the DANGER coverage: the share of
+revolutions of a visible worker inside the operating motion area with a DANGER agent on him): a
+tracker or alert change measured on the whole scene, and on other seeds, without the graph.
 
     .venv/bin/python bench/bench_tracker_sim.py --scene fixed_site backhoe_swing crowded
     .venv/bin/python bench/bench_tracker_sim.py --scene backhoe_swing --pose truth none
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import pickle
 import sys
@@ -44,8 +46,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_odometry_sim import pose_matrix  # noqa: E402
-from ros_cw_safety.contract import CLASS_OTHER, CLASS_WORKER  # noqa: E402
+from ros_cw_safety.contract import ALERT_DANGER, CLASS_OTHER, CLASS_WORKER  # noqa: E402
 from ros_cw_safety.evaluation.scorecard import (  # noqa: E402
+    T_ALERTS,
     T_CANDIDATES,
     T_ODOM,
     T_TRACKS,
@@ -161,7 +164,41 @@ def alerts_card(scene: str, truth: Truth, rec: Recording, poses, sets: list[str]
             {'x': float(p[0, 3]), 'y': float(p[1, 3]), 'z': float(p[2, 3]),
              'yaw': float(np.arctan2(p[1, 0], p[0, 0]))}])
     odom.nodes.append('geofence')
-    return score(truth, replay(odom, _config(params)))['alerts']
+    alerted = replay(odom, _config(params))
+    out = dict(score(truth, alerted)['alerts'])
+    out['danger_coverage'] = danger_coverage(truth, alerted)
+    return out
+
+
+def danger_coverage(truth: Truth, rec: Recording) -> float | None:
+    """
+    Share of revolutions with a visible worker inside the operating machine's motion area
+    that have a DANGER agent on him (within the scorecard's alert association radius).
+
+    ``alerts.recall`` counts an entry as alerted by one DANGER anywhere in it; this says how
+    much of the time inside was alerted (a worker seen only in part, tracked as other, is in
+    the area unalerted for seconds and the entry still counts).
+    """
+    cfg = ScoreConfig()
+    gt = _GroundTruth(truth, 0)
+    danger: dict[int, list[tuple[float, float]]] = {}
+    for m in rec.topic(T_ALERTS):
+        i = truth.index_of(m.stamp_ns)
+        if i is not None:
+            danger[i] = [(float(a['x_m']), float(a['y_m'])) for a in m.items
+                         if a.get('level') == ALERT_DANGER and 'x_m' in a]
+    n = hit = 0
+    for i, rev in enumerate(truth.revolutions):
+        if not (rev.get('machine') or {}).get('operating', True):
+            continue
+        for o in rev.get('objects', []):
+            if o.get('class') != 'worker' or not o.get('in_motion_area') or not _visible(o):
+                continue
+            p = gt.worker_xy_odom(i, o['object_id'])
+            n += 1
+            hit += p is not None and any(math.hypot(p[0] - x, p[1] - y) <= cfg.alert_assoc_radius_m
+                                         for x, y in danger.get(i, []))
+    return hit / n if n else None
 
 
 def _odom_xy(c: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -315,7 +352,8 @@ def main() -> int:
                     a = alerts_card(scene, truth, rec, poses, args.geofence_set)
                     print('  alerts ' + ' '.join(f'{k}={a.get(k)}' for k in (
                         'recall', 'entries', 'danger_events', 'false_danger_events',
-                        'false_danger_per_10min', 'latency_p95_s')), flush=True)
+                        'false_danger_per_10min', 'latency_p95_s', 'danger_coverage')),
+                        flush=True)
                 if args.breakdown:
                     print('  breakdown ' + ' '.join(
                         f'{k}={v}' for k, v in breakdown(truth, rec, cands, tp).items()),
