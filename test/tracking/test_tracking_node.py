@@ -98,15 +98,16 @@ def test_tracker_node_tracks_a_worker_in_odom_while_the_scanner_swings(
     wait_until(lambda: markers, 5.0, 'markers')
     assert {m.ns for m in markers[-1].markers if m.ns} >= {'body', 'label', 'velocity', 'trail'}
 
-    def tracker_health():
-        for arr in list(diags):
+    def exact_lookups_reported():
+        # The health is published on a timer: its first message may predate the swing (load),
+        # so wait for one that counts the swing's stamp-exact odometry matches.
+        for arr in reversed(list(diags)):
             for st in arr.status:
-                if st.name == 'tracker':
+                if st.name == 'tracker' and int(values_dict(st)['odom_exact']) >= 1:
                     return st
         return None
 
-    st = wait_until(tracker_health, 5.0, 'tracker health')
-    assert int(values_dict(st)['odom_exact']) >= 1
+    wait_until(exact_lookups_reported, 10.0, 'tracker health counting exact odometry matches')
 
 
 def test_missing_odometry_is_degraded_on_diagnostics_and_tracking_falls_back(
