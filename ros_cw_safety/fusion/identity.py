@@ -323,6 +323,10 @@ class IdentityFusion:
         # span scores of the swap test: this update's and the previous one's
         self._span_memo: dict[tuple, PairScore | None] = {}
         self._span_memo_prev: dict[tuple, PairScore | None] = {}
+        # per beacon: (window, baseline) and ghost chains by their exact inputs
+        self._base_memo: dict[str, tuple[tuple, tuple[np.ndarray, np.ndarray]]] = {}
+        self._chain_memo: dict[tuple, float] = {}
+        self._chain_memo_prev: dict[tuple, float] = {}
         # "Not tracked" cost by its exact inputs (stamps + levels): the same for every track
         # that covers the same sightings of a beacon. This update's and the previous one's.
         self._free_memo: dict[bytes, float] = {}
@@ -419,6 +423,7 @@ class IdentityFusion:
                 s.tx.popleft()
             if not s.t:
                 del self._beacons[key]
+                self._base_memo.pop(key, None)
 
     # --- scoring --------------------------------------------------------------------------
     def _beacon_window(self, s: _BeaconSeries, stamp_ns: int) -> tuple[np.ndarray, ...]:
@@ -572,9 +577,23 @@ class IdentityFusion:
         No exclusivity among beacons: an ended track may explain several beacons, so this
         only ever weakens evidence (the alternative is made as strong as the data allow).
         """
-        cfg = self.cfg
-        if not self._ghosts:
+        if not self._ghosts or t.size == 0:
             return 0.0
+        # the window (stamps: append-only), the cut, the prior and the ended tracks (frozen)
+        mk = (key, int(t[0]), int(t[-1]), int(t.size), int(t_cut), prior, base is None,
+              tuple(self._ghosts))
+        c = self._chain_memo.get(mk)
+        if c is None:
+            c = self._chain_memo_prev.get(mk)
+            if c is None:
+                c = self._ghost_chain_fit(key, t, rss, tx, t_cut, prior, base)
+            self._chain_memo[mk] = c
+        return c
+
+    def _ghost_chain_fit(self, key: str, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
+                         t_cut: int, prior: tuple[float, float] | None,
+                         base: tuple[np.ndarray, np.ndarray] | None) -> float:
+        cfg = self.cfg
         segs = []
         for gid, g in self._ghosts.items():
             gt, _ = g.arrays()
@@ -612,6 +631,17 @@ class IdentityFusion:
             prev = int(np.searchsorted(ends, a, side='left'))  # segments ending before a
             best[n + 1] = min(best[n], best[prev] + c)
         return best[-1]
+
+    def _cached_baseline(self, key: str, t: np.ndarray, rss: np.ndarray, tx: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`free_baseline`, kept while the beacon's window is unchanged."""
+        wk = (int(t[0]), int(t[-1]), int(t.size)) if t.size else ()
+        hit = self._base_memo.get(key)
+        if hit is not None and hit[0] == wk:
+            return hit[1]
+        base = self.free_baseline(t, rss, tx)
+        self._base_memo[key] = (wk, base)
+        return base
 
     def free_baseline(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
@@ -707,6 +737,7 @@ class IdentityFusion:
         self.counters['updates'] += 1
         self._free_memo_prev, self._free_memo = self._free_memo, {}
         self._span_memo_prev, self._span_memo = self._span_memo, {}
+        self._chain_memo_prev, self._chain_memo = self._chain_memo, {}
         self._add_tracks(tracks, stamp_ns, antenna_xy)
         self._trim(stamp_ns, {t.track_id for t in tracks})
         ids = [t.track_id for t in tracks]
@@ -759,7 +790,7 @@ class IdentityFusion:
             if prior is not None:  # quantised: scores stay cached while it barely moves
                 prior = (round(prior[0], 1), float(min(round(prior[1]), cfg.bias_learning_s)))
             ghost_all = None
-            base = self.free_baseline(t, rss, tx) if cfg.shared_free_baseline else None
+            base = self._cached_baseline(key, t, rss, tx) if cfg.shared_free_baseline else None
             wins.append((key, t, rss, tx, prior, base))
             for j, tid in enumerate(cand_tracks):
                 sc = self._cached_score(key, tid, t, rss, tx, prior, base)
