@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import os
 import pickle
 import sys
@@ -46,9 +45,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_odometry_sim import pose_matrix  # noqa: E402
-from ros_cw_safety.contract import ALERT_DANGER, CLASS_OTHER, CLASS_WORKER  # noqa: E402
+from ros_cw_safety.contract import CLASS_OTHER, CLASS_WORKER  # noqa: E402
 from ros_cw_safety.evaluation.scorecard import (  # noqa: E402
-    T_ALERTS,
     T_CANDIDATES,
     T_ODOM,
     T_TRACKS,
@@ -165,40 +163,7 @@ def alerts_card(scene: str, truth: Truth, rec: Recording, poses, sets: list[str]
              'yaw': float(np.arctan2(p[1, 0], p[0, 0]))}])
     odom.nodes.append('geofence')
     alerted = replay(odom, _config(params))
-    out = dict(score(truth, alerted)['alerts'])
-    out['danger_coverage'] = danger_coverage(truth, alerted)
-    return out
-
-
-def danger_coverage(truth: Truth, rec: Recording) -> float | None:
-    """
-    Share of revolutions with a visible worker inside the operating machine's motion area
-    that have a DANGER agent on him (within the scorecard's alert association radius).
-
-    ``alerts.recall`` counts an entry as alerted by one DANGER anywhere in it; this says how
-    much of the time inside was alerted (a worker seen only in part, tracked as other, is in
-    the area unalerted for seconds and the entry still counts).
-    """
-    cfg = ScoreConfig()
-    gt = _GroundTruth(truth, 0)
-    danger: dict[int, list[tuple[float, float]]] = {}
-    for m in rec.topic(T_ALERTS):
-        i = truth.index_of(m.stamp_ns)
-        if i is not None:
-            danger[i] = [(float(a['x_m']), float(a['y_m'])) for a in m.items
-                         if a.get('level') == ALERT_DANGER and 'x_m' in a]
-    n = hit = 0
-    for i, rev in enumerate(truth.revolutions):
-        if not (rev.get('machine') or {}).get('operating', True):
-            continue
-        for o in rev.get('objects', []):
-            if o.get('class') != 'worker' or not o.get('in_motion_area') or not _visible(o):
-                continue
-            p = gt.worker_xy_odom(i, o['object_id'])
-            n += 1
-            hit += p is not None and any(math.hypot(p[0] - x, p[1] - y) <= cfg.alert_assoc_radius_m
-                                         for x, y in danger.get(i, []))
-    return hit / n if n else None
+    return dict(score(truth, alerted)['alerts'])  # danger_coverage from the scorecard
 
 
 def _odom_xy(c: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -352,7 +317,8 @@ def main() -> int:
                     a = alerts_card(scene, truth, rec, poses, args.geofence_set)
                     print('  alerts ' + ' '.join(f'{k}={a.get(k)}' for k in (
                         'recall', 'entries', 'danger_events', 'false_danger_events',
-                        'false_danger_per_10min', 'latency_p95_s', 'danger_coverage')),
+                        'false_danger_per_10min', 'latency_p95_s', 'danger_coverage',
+                        'danger_uncovered_max_s')),
                         flush=True)
                 if args.breakdown:
                     print('  breakdown ' + ' '.join(

@@ -107,7 +107,9 @@ def summary_lines(report: dict) -> list[str]:
         f'alerts      recall {_fmt(a["recall"])}  precision {_fmt(a["precision"])}  '
         f'latency p50/p95 {_fmt(a["latency_p50_s"])}/{_fmt(a["latency_p95_s"])} s  '
         f'false DANGER/10 min {_fmt(a["false_danger_per_10min"])}  '
-        f'fault latency {_fmt(a["fault_latency_s"])} s',
+        f'fault latency {_fmt(a["fault_latency_s"])} s  '
+        f'DANGER coverage {_fmt(a.get("danger_coverage"))} '
+        f'(longest unalerted {_fmt(a.get("danger_uncovered_max_s"))} s)',
         f'activities  precision {_fmt(act["precision"])}  recall {_fmt(act["recall"])}',
         f'perf        {p["revolutions"]} revolutions  e2e p50/p99 '
         f'{_fmt(p["e2e_latency_p50_ms"])}/{_fmt(p["e2e_latency_p99_ms"])} ms  '

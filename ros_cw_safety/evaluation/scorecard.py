@@ -710,19 +710,23 @@ def _alert_items(msg: Message) -> tuple[dict | None, list[dict]]:
     return overall, agents
 
 
-def score_alerts(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreConfig) -> dict:
-    """DANGER events against ground-truth motion-area entries; FAULT after a sensor dropout."""
-    msgs = sorted(rec.topic(T_ALERTS), key=lambda m: m.recv_ns)
-    entries = danger_entries(truth, cfg)
-    # DANGER statuses: (stamp, track id, x, y) in odom.
-    danger: list[tuple[int, str, float, float]] = []
+def danger_statuses(msgs: Sequence[Message]) -> list[tuple[int, str, float, float]]:
+    """The DANGER agent statuses of alert messages: sorted (stamp, track id, x, y) in odom."""
+    danger = []
     for m in msgs:
         _, agents = _alert_items(m)
         for a in agents:
             if a.get('level') == c.ALERT_DANGER:
                 danger.append((m.stamp_ns, str(a.get('track_id', a.get('name'))),
                                _f(a, 'x_m'), _f(a, 'y_m')))
-    danger.sort()
+    return sorted(danger)
+
+
+def score_alerts(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreConfig) -> dict:
+    """DANGER events against ground-truth motion-area entries; FAULT after a sensor dropout."""
+    msgs = sorted(rec.topic(T_ALERTS), key=lambda m: m.recv_ns)
+    entries = danger_entries(truth, cfg)
+    danger = danger_statuses(msgs)
 
     def near(stamp: int, x: float, y: float, oid: str) -> bool:
         i = truth.index_of(stamp)
@@ -770,8 +774,11 @@ def score_alerts(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreConfi
             if r is not None:
                 recover.append((r - end) / 1e9)
     levels = [_overall_level(m) for m in msgs]
+    coverage = danger_coverage(truth, gt, danger, cfg)
     return {
         'recall': _ratio(hit, len(entries)),
+        'danger_coverage': coverage['share'],
+        'danger_uncovered_max_s': coverage['longest_gap_s'],
         'precision': _ratio(n_true, n_events),
         'latency_p50_s': _pct(latencies, 50),
         'latency_p95_s': _pct(latencies, 95),
@@ -787,6 +794,51 @@ def score_alerts(truth: Truth, gt: _GroundTruth, rec: Recording, cfg: ScoreConfi
         'alert_messages': len(msgs),
         'fault_messages': sum(lv == c.ALERT_FAULT for lv in levels),
     }
+
+
+def danger_coverage(truth: Truth, gt: _GroundTruth, danger: list[tuple[int, str, float, float]],
+                    cfg: ScoreConfig) -> dict[str, float | None]:
+    """
+    How much of a worker's time inside the operating machine's motion area was alerted.
+
+    ``recall`` counts an entry as alerted by one DANGER anywhere in it; a worker seen only in
+    part (tracked as other for seconds) can stand inside unalerted and the entry still counts.
+    Here each revolution of a visible worker inside (LiDAR not in a dropout) counts as covered
+    when a DANGER agent of that revolution lies within ``alert_assoc_radius_m`` of him.
+    ``danger`` are the (stamp, track id, x, y) DANGER statuses. Returns the covered share and
+    the longest run of uncovered revolutions of one worker, in seconds.
+    """
+    by_rev: dict[int, list[tuple[float, float]]] = {}
+    for s, _, x, y in danger:
+        i = truth.index_of(s)
+        if i is not None:
+            by_rev.setdefault(i, []).append((x, y))
+    n = hit = 0
+    run: dict[str, int] = {}
+    longest = 0
+    for i, rev in enumerate(truth.revolutions):
+        operating = bool((rev.get('machine') or {}).get('operating', True))
+        inside = set()
+        if operating and not gt.in_dropout(int(rev['stamp_ns'])):
+            for o in rev.get('objects', []):
+                if o.get('class') != 'worker' or not o.get('in_motion_area') or not _visible(o):
+                    continue
+                p = gt.worker_xy_odom(i, o['object_id'])
+                if p is None:
+                    continue
+                inside.add(o['object_id'])
+                n += 1
+                covered = any(not (math.isfinite(x) and math.isfinite(y))
+                              or math.hypot(p[0] - x, p[1] - y) <= cfg.alert_assoc_radius_m
+                              for x, y in by_rev.get(i, []))
+                hit += covered
+                run[o['object_id']] = 0 if covered else run.get(o['object_id'], 0) + 1
+                longest = max(longest, run[o['object_id']])
+        for oid in list(run):
+            if oid not in inside:
+                del run[oid]  # out of the area (or out of sight): a new run when back
+    return {'share': _ratio(hit, n),
+            'longest_gap_s': longest * truth.period_ns / 1e9 if n else None}
 
 
 def _overall_level(m: Message) -> str | None:

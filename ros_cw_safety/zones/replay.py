@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         node[name] = json.loads(val) if val[:1] in '-0123456789tf[' else val
     report = sc.score(truth, replay(rec, _config(params), door_timeline(truth)))
     keys = ('recall', 'precision', 'latency_p95_s', 'false_danger_per_10min', 'entries',
-            'danger_events', 'false_danger_events')
+            'danger_events', 'false_danger_events', 'danger_coverage', 'danger_uncovered_max_s')
     alerts = {k: report['alerts'].get(k) for k in keys}
     print(json.dumps({'scenario': d.name, 'alerts': alerts,
                       'activities': report.get('activities')}, default=str))

@@ -227,6 +227,22 @@ def test_late_alerts_report_their_latency() -> None:
     assert rep['alerts']['latency_p95_s'] == pytest.approx(0.3)
 
 
+def test_danger_coverage_counts_the_revolutions_inside_left_unalerted() -> None:
+    truth = make_truth()
+    inside = sum(o['in_motion_area'] for r in truth.revolutions for o in r['objects']
+                 if o['class'] == 'worker')
+    assert inside > 10
+    rep = sc.score(truth, perfect_recording(truth))
+    assert rep['alerts']['danger_coverage'] == 1.0
+    assert rep['alerts']['danger_uncovered_max_s'] == 0.0
+    # DANGER from the fourth revolution inside: the entry is alerted (recall 1) but the
+    # first three revolutions inside were not.
+    rep = sc.score(truth, perfect_recording(truth, alert_delay_revs=3))
+    assert rep['alerts']['recall'] == 1.0
+    assert rep['alerts']['danger_coverage'] == pytest.approx((inside - 3) / inside)
+    assert rep['alerts']['danger_uncovered_max_s'] == pytest.approx(0.3)
+
+
 def test_missing_danger_alerts_score_zero_recall() -> None:
     truth = make_truth()
     rec = perfect_recording(truth)
@@ -236,6 +252,7 @@ def test_missing_danger_alerts_score_zero_recall() -> None:
     rep = sc.score(truth, rec)
     assert rep['alerts']['recall'] == 0.0
     assert rep['alerts']['latency_p50_s'] is None
+    assert rep['alerts']['danger_coverage'] == 0.0
 
 
 def test_a_danger_for_a_worker_outside_the_motion_area_is_a_false_danger() -> None:
