@@ -7,8 +7,12 @@ cab swings. Each voxel keeps an occupancy time (seconds, decaying with ``time_co
 a voxel occupied continuously for ``static_after_s`` is static, and a candidate most of whose
 voxels are static does not move (a parked truck, cones, a spoil heap).
 
-Workers and the bucket are never written into the map: a worker who stands still for minutes
-remains a moving object (an agent), and the static map cannot swallow him.
+Confident workers and the bucket are never written into the map: a worker who stands still
+for minutes remains a moving object (an agent), and the static map cannot swallow him. Nor are
+weak candidates shaped like a crouching person (extraction.pipeline): keeping still does not
+make background of one who never stood up. A confident worker candidate lying mostly in voxels
+learned from other candidates (a piece of a parked truck) is static, unless a confident
+worker's centroid was near it within ``agent_memory_s``.
 
 Weak worker candidates (low, or on one ring only: a cone, a rope between posts, a crouching
 person) are written into it, and one that has stood still for ``static_after_s`` becomes

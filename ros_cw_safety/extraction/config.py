@@ -183,8 +183,10 @@ class ClassifyConfig:
                                     'returns at that range.', min=0.0, max=1.0))
     confident_height_m: float = field(
         default=1.2, metadata=meta('A worker at least this tall (on two rings or more) is '
-                                   'a confident one: never made static; lower ones (a cone '
-                                   'or a crouching person) are weak.', min=0.1, max=3.0))
+                                   'a confident one: never learned into the static map (static '
+                                   'only when mostly in learned background where no confident '
+                                   'worker stood); lower ones (a cone or a crouching person) '
+                                   'are weak.', min=0.1, max=3.0))
     vehicle_min_length_m: float = field(
         default=2.5, metadata=meta('Shortest longest-side of a vehicle.', min=0.5, max=30.0))
     vehicle_min_height_m: float = field(

@@ -40,6 +40,14 @@ _CLASS_LABEL[contract.CLASS_VEHICLE] = P.LABEL_VEHICLE
 _CLASS_LABEL[contract.CLASS_STATIC] = P.LABEL_STATIC
 # How far a worker's centroid moves when he crouches or kneels where he stood.
 _CROUCH_SHIFT_M = 0.45
+# A confident worker lying in learned background stays one when a confident worker's centroid
+# was this near (a worker once merged with something and learned into the map).
+_AGENT_NEAR_M = 0.6
+# A weak worker at least this tall, on two rings or more each at least this wide, is shaped
+# like a crouching person (the simulator's crouching body: 0.8-1.1 m, rings 0.13-0.23 m wide;
+# posts and ropes 0.04-0.08 m; cones 0.7 m tall) and is never learned into the map.
+_CROUCHED_MIN_M = 0.8
+_BODY_RING_WIDTH_M = 0.12
 STAGES = ('range_image', 'ground', 'clustering', 'classify', 'background', 'total')
 
 
@@ -161,6 +169,7 @@ class Extractor:
                                         ccfg.voxel_size_m, points['ring'],
                                         np.radians(cfg.range_image.azimuth_resolution_deg))
         self._rings = extras['rings']
+        self._ring_width = extras['ring_width_m']
         # What is in front of the candidates small enough to be a person (on a scanner on the
         # machine, what of it hides the legs of a person behind it).
         foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
@@ -259,15 +268,27 @@ class Extractor:
             """Candidate points (of ``hi``) whose candidate is flagged."""
             return np.flatnonzero(flags[ci])
 
-        # The map is asked only where the answer matters: confident agents are never static,
-        # and only weak workers are protected by the agent memory.
-        ask = of(~confident)
+        # The map is asked only where the answer matters: the bucket is never static, and
+        # only weak workers are protected by the agent memory of the columns.
+        strong = worker & ~weak
+        ask = of(cls != contract.CLASS_BUCKET)
         static_pt = smap.static_mask_at(vox[ask], stamp_ns)
         frac = np.bincount(ci[ask], static_pt, k) / np.maximum(n_of, 1)
+        mostly = frac >= self.cfg.background.static_fraction
         ask = of(weak)
         recent = np.bincount(ci[ask], smap.agent_recent_at(col[ask], stamp_ns), k) > 0
-        static = (frac >= self.cfg.background.static_fraction) & ~confident \
-            & ~(weak & recent)
+        # A confident worker lying mostly in learned background is static (a piece of the
+        # parked truck or of the machine's tracks taken for a person; real workers reach ~20 %
+        # static points), unless a confident worker's centroid was near it within
+        # agent_memory_s: one who was merged with something and learned into the map stays a
+        # worker. The centroids, not the columns: anything once taken for a worker (the bucket,
+        # the truck's edge) marks the columns round it for minutes.
+        background = strong & mostly
+        for i in np.flatnonzero(background):
+            c = np.take(where.points, rh[ci == i], axis=0).mean(axis=0)
+            if smap.agent_near(c[:2], stamp_ns, _AGENT_NEAR_M):
+                background[i] = False
+        static = mostly & ((~worker & ~confident) | (weak & ~recent) | background)
         # One-ring weak workers continuing a line of remembered thin hits: a rope. They are
         # protected only by a confident worker's centroid close by (one who stood beside the
         # rope marked the columns over it; one who crouched has his centroid where he stood).
@@ -280,11 +301,20 @@ class Extractor:
                 static[i] = True
         cands['moving'] = np.where(static, 0, 1).astype(np.uint8)
         lift = static & ((cls == contract.CLASS_OTHER) | (cls == contract.CLASS_UNKNOWN)
-                         | weak)
+                         | weak | background)
+        # What is background is no agent: it neither enters the map as one nor marks it.
+        confident &= ~background
+        strong &= ~background
         cls[lift] = contract.CLASS_STATIC
-        # Learn from everything but confident agents (they never enter the map).
+        # Learn from everything but confident agents (they never enter the map) and weak
+        # workers shaped like a crouching person (on two rings or more, a crouching person's
+        # height, each ring as wide as a body, not a post's or a rope's few centimetres): one
+        # who appeared crouching and never stood up is not made background by keeping still
+        # (backhoe_swing: static after 14-20 s). Cones (0.7 m), posts and ropes are learned.
+        crouched = weak & (self._rings >= 2) & (cands['height_m'] >= _CROUCHED_MIN_M) \
+            & (self._ring_width >= _BODY_RING_WIDTH_M)
         learn = np.ones(rows.shape[0], dtype=bool)
-        learn[hi[of(confident)]] = False
+        learn[hi[of(confident | crouched)]] = False
         smap.update_at(where.voxel[rows[np.flatnonzero(learn)]], stamp_ns)
         # Small learned objects (cones, posts) keep their memory while a worker hides them.
         foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
@@ -305,11 +335,11 @@ class Extractor:
 
             smap.hold_occluded_at(range_at, ri.width, None if sensor_pose is None
                                   else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
-        smap.mark_agents_at(col[of(worker & ~weak)], stamp_ns)
-        agents = np.flatnonzero(worker & ~weak)
+        smap.mark_agents_at(col[of(strong)], stamp_ns)
+        agents = np.flatnonzero(strong)
         if agents.size:
             # Centroids of the agents alone (the same sums, in the same order, as over all).
-            ia = of(worker & ~weak)
+            ia = of(strong)
             ra = rh[ia]
             sums = np.stack([np.bincount(ci[ia], where.points[ra, j], k) for j in (0, 1)],
                             axis=1)
