@@ -9,6 +9,9 @@ Ground: the papers' major horizontal plane (robust fit) and local ground that fo
 2. Range-image slope criterion: a point joined to its ring neighbour in the same column by a
    segment steeper than ``vertical_angle_deg`` lies on an object surface (a person, a wall, a
    truck side), not on the ground, unless it is the foot of that segment on flat ground.
+   A foot sunk below the ground its column ran in on, whose steep side rises above that
+   ground, is a person standing in a pit seen over its near edge (a pit's wall never rises
+   above its edge); so is its ring's run of sunk returns at the same range beside it.
 3. Local ground: concentric polar cells (as Patchwork++'s zones); in each cell a plane is fitted
    to the lowest points (seeds) and refitted on its inliers. Flat cells are joined to their
    neighbours when the height change (beyond what the cells' own slopes predict) is a small
@@ -41,6 +44,14 @@ _NEIGHBOUR_BAND_M = 1.0
 # Cells mostly of wall feet are not ground patches; a foot is ground within this of a plane.
 _FOOT_FRACTION = 0.5
 _FOOT_LEVEL_M = 0.05
+# A foot this far below the ground its column runs in on is sunk (in a pit); a run of sunk
+# returns along a ring within these of each other is one surface.
+_SUNK_M = 0.05
+_SUNK_SPAN_M = 4.0
+_SUNK_BASE_M = 0.3
+_SUNK_RUN_DR_M = 0.15
+_SUNK_RUN_DH_M = 0.1
+_SUNK_RUN_COLUMNS = 48  # 0.6 m at 3.6 m (0.2 deg columns)
 
 
 @dataclass(frozen=True)
@@ -367,7 +378,8 @@ class GroundEstimator:
         # distance between them is the difference of their horizontal ranges. (np.take
         # clips the -1 of pixels without a return to point 0, as np.maximum(idx, 0) did.)
         hi = np.take(h, idx, mode='clip')
-        ri_ = np.take(ri.range_xy_m, idx, mode='clip') * np.float32(self._tan_vertical)
+        r = np.take(ri.range_xy_m, idx, mode='clip')
+        ri_ = r * np.float32(self._tan_vertical)
         dz = hi[1:] - hi[:-1]  # segment from row k to row k + 1
         adz = np.abs(dz)
         seg = have[1:] & have[:-1]
@@ -389,7 +401,79 @@ class GroundEstimator:
             dz = hi[g:] - hi[:-g]
             pix[g:] |= have[g:] & have[:-g] & (dz > np.abs(ri_[g:] - ri_[:-g])) & (dz > 0.15)
         foot &= ~pix
+        sunk = self._sunk_objects(hi, r, have, flat, foot) if rows >= 3 else None
+        if sunk is not None:
+            pix |= sunk
+            foot &= ~pix
         return pix.reshape(-1)[ri.pixel], foot.reshape(-1)[ri.pixel]
+
+    def _sunk_objects(self, hi: np.ndarray, r: np.ndarray, have: np.ndarray, flat: np.ndarray,
+                      foot: np.ndarray) -> np.ndarray | None:
+        """
+        Pixels (16, W) of an object standing in a pit, seen over its near edge (None: none).
+
+        A laser that passes over a pit's edge meets its far wall or what stands in it below
+        the ground it crossed. A foot (see _steep) sunk below the ground its column runs in
+        on (the two rings below it, extended), whose steep side rises above that ground, is
+        a person's legs in the pit, not the pit: a wall of the pit never rises above its
+        edge. The points beside it in its ring, sunk too and at its range, are the same legs
+        (columns where the ring above missed him): a row of single returns, which alone is
+        indistinguishable from the pit's side wall at that height.
+        """
+        # Feet are few: the lip and the steep side's top at feet first, the rings round the
+        # seeds only then (most revolutions have none). Flat pixel indices: row k of the
+        # (rows - 1, W) segment images is at the same index as row k of the image.
+        w = hi.shape[1]
+        hf, rf, ff = hi.reshape(-1), r.reshape(-1), flat.reshape(-1)
+        p = np.flatnonzero(foot[2:].reshape(-1)) + 2 * w
+        sunk, lip = self._lip(hf, rf, ff, p, w)
+        # The steep side rising from a foot: the upper end of its rising segment.
+        seed = p[sunk & (hf[p + w] > lip + np.float32(_SUNK_M))]
+        if seed.size == 0:
+            return None
+        # Runs of sunk pixels along the seeds' rings at one range and height, within a
+        # person's width (_SUNK_RUN_COLUMNS) of a seed; a run holding a seed is the object's.
+        col = seed % w
+        off = np.arange(-_SUNK_RUN_COLUMNS, _SUNK_RUN_COLUMNS + 1)
+        near = np.zeros(hi.size, dtype=bool)
+        near[(seed - col)[:, None] + np.clip(col[:, None] + off, 0, w - 1)] = True
+        q = np.flatnonzero(near)
+        sk, _ = self._lip(hf, rf, ff, q, w)
+        sk &= have.reshape(-1)[q]
+        nxt = q[1:]
+        link = sk[1:] & sk[:-1] & (nxt == q[:-1] + 1) & (nxt % w != 0) \
+            & (np.abs(rf[nxt] - rf[q[:-1]]) < _SUNK_RUN_DR_M) \
+            & (np.abs(hf[nxt] - hf[q[:-1]]) < _SUNK_RUN_DH_M)
+        run = np.concatenate([[0], np.cumsum(~link)])
+        hit = np.zeros(run[-1] + 1, dtype=bool)
+        hit[run[np.searchsorted(q, seed)]] = True
+        out = np.zeros(hi.size, dtype=bool)
+        out[q[hit[run] & sk]] = True
+        return out.reshape(hi.shape)
+
+    def _lip(self, hf: np.ndarray, rf: np.ndarray, ff: np.ndarray, p: np.ndarray,
+             w: int) -> tuple[np.ndarray, np.ndarray]:
+        """
+        At flat pixel indices ``p`` (rows >= 2 of a W-wide image): sunk below the lip, the lip.
+
+        The lip is the ground of the column extended from the two rings below (row k from
+        k - 2 and k - 1), over short flat segments only (a ring on the machine's own roof is
+        'flat' to the ground 20 m off); a level extension where the ring below has no such
+        support or too short a one. A pixel is sunk on a short flat segment from the ring
+        below.
+        """
+        p1, p0 = p - w, p - 2 * w
+        h1 = hf[p1]
+        d0, d1 = rf[p1] - rf[p0], rf[p] - rf[p1]
+        a0 = np.abs(d0)
+        # A slope measured over less than a few decimetres is noise: level there.
+        short0 = ff[p0] & (a0 <= np.float32(_SUNK_SPAN_M)) & (a0 >= np.float32(_SUNK_BASE_M))
+        short1 = ff[p1] & (np.abs(d1) <= np.float32(_SUNK_SPAN_M))
+        slope = np.where(short0, (h1 - hf[p0]) / np.where(short0, d0, np.float32(1.0)),
+                         np.float32(0.0))
+        np.clip(slope, -self._tan_slope, self._tan_slope, out=slope)
+        lip = h1 + slope * d1
+        return short1 & (hf[p] < lip - np.float32(_SUNK_M)), lip
 
     # --- 3./4. local ground ----------------------------------------------------------------------
     def estimate(self, xyz: np.ndarray, ri: RangeImage) -> GroundResult:

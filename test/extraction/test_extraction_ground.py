@@ -181,3 +181,31 @@ def test_a_lone_far_return_changes_nothing_of_the_ground_nearer() -> None:
         np.testing.assert_array_equal(getattr(near, name), getattr(full, name)[:n], name)
     np.testing.assert_array_equal(near.cell_ground_m, full.cell_ground_m)
     assert near.n_ground_cells == full.n_ground_cells > 0
+
+
+def test_people_standing_in_a_pit_seen_over_its_near_edge_are_not_ground() -> None:
+    # A fixed scanner 1.3 m high at a site's edge, a 1.4 m deep pit 6.5-9.5 m off: the lasers
+    # that pass over its near edge meet the legs of a person in it below the ground they
+    # crossed, often one ring of single returns, level with the pit's side wall there.
+    pit = (6.5, 9.5, -2.0, 0.4, 1.4)
+    people = [worker(7.4, -1.6), worker(8.0, -0.4, yaw=0.5), worker(4.0, 3.0),
+              worker(-7.0, -1.0)]
+    scene = Scene(sensor_height_m=1.3, pit=pit, boxes=people)
+    ex = Extractor(ExtractionConfig(ground=GroundConfig(sensor_height_m=1.3)))
+    tp = fp = fn = 0
+    on_person = np.zeros(len(people), dtype=int)
+    as_ground = np.zeros(len(people), dtype=int)
+    for i in range(3):
+        pts, truth = revolution(scene, seed=i)
+        g = ex.process(pts, i * 100_000_000).label == P.LABEL_GROUND
+        t = truth == 0
+        tp += np.count_nonzero(g & t)
+        fp += np.count_nonzero(g & ~t)
+        fn += np.count_nonzero(~g & t)
+        for k in range(len(people)):
+            on_person[k] += np.count_nonzero(truth == k + 1)
+            as_ground[k] += np.count_nonzero((truth == k + 1) & g)
+    assert tp / (tp + fp) >= 0.98 and tp / (tp + fn) >= 0.98, (tp, fp, fn)
+    assert np.all(on_person[:2] >= 60), on_person
+    # Before: 24 of 124 and 13 of 159 points of the two in the pit were ground.
+    assert np.all(as_ground <= 0.02 * on_person), (as_ground, on_person)
