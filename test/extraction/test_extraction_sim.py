@@ -55,8 +55,9 @@ def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
 @pytest.mark.xfail(strict=True, reason=(
     'short of target: recall 0.967 (precision 0.984): w4 passes under the deck overhang, '
     'which is nearer the sensor than he is: his legs touch the tracks (within 0.25 m in '
-    'range, no step to cut at), merged with the machine; w2 walking down into the pit: 14 of '
-    'his 21 points are labelled ground, the 7 left 0.3 m high; 1 machine part worker-sized '
+    'range, no step to cut at), merged with the machine; w2 walking down into the pit (rev '
+    '260, 21 points): no longer ground since 9d7036b, but too little of him shows above the '
+    'rim for the worker rules; 1 machine part worker-sized '
     '(the arm hanging into the pit, beside a worker who hides half of it)'))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed_site(
         fixed_site) -> None:
