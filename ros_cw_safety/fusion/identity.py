@@ -163,7 +163,7 @@ class FusionConfig:
         'shared out per sighting, rather than a fit of the pair\'s own span: a line fitted to '
         'a short span explains more than one fitted to the window, so a long track gained '
         'evidence over a young one from the baseline alone.'))
-    occluded_llr: float = field(default=5.0, metadata=meta(
+    occluded_llr: float = field(default=6.0, metadata=meta(
         'Prior cost (nats) of a beacon\'s worker being unseen right behind a tracked person '
         '(occluded by them: the beacon then fits that track as well as the track\'s own '
         'beacon would): one of the beacon\'s "not tracked" explanations. Two beacons fitting '
