@@ -69,3 +69,20 @@ def test_a_worker_seen_on_that_spot_before_he_was_learned_with_the_wall_stays_a_
 ) -> None:
     p = _pillar_against_a_wall(seen_alone_first=True)
     assert p.size == 1 and p['object_class'][0] == contract.CLASS_WORKER and p['moving'][0] == 1
+
+
+def test_a_person_learned_while_crouching_far_off_is_a_worker_again_when_he_stands_up() -> None:
+    # 16 m off a crouching person shows on one ring: a weak candidate learned into the map
+    # while he keeps still (static). Standing up where he crouched, most of his points are new
+    # voxels above the learned ones: he must be a moving worker at once, not background.
+    x, y = 12.8, 9.6
+    ex = Extractor(ExtractionConfig(background=FAST))
+    res = _run(ex, Scene(boxes=[worker(x, y, crouch=True)]), 0, 80)
+    crouched = _near(res, x, y)
+    assert crouched.size == 1 and crouched['moving'][0] == 0  # learned: the case under test
+    for i in range(80, 83):
+        pts, _ = revolution(Scene(boxes=[worker(x, y)]), seed=i)
+        res = ex.process(pts, i * REV_NS)
+        stood = _near(res, x, y)
+        assert stood.size == 1 and stood['object_class'][0] == contract.CLASS_WORKER
+        assert stood['moving'][0] == 1
