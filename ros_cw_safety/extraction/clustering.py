@@ -27,6 +27,8 @@ _BITS = 21
 _BIAS = 1 << (_BITS - 1)
 # The four neighbour columns (dx, dy) of the half-neighbourhood, searched at dz = -1.
 _COLUMN_STEPS = ((0, 1), (1, -1), (1, 0), (1, 1))
+# Fewer points than this sort by merge sort (two radix passes cost more than it there).
+_RADIX_MIN_POINTS = 2048
 
 
 def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
@@ -134,6 +136,23 @@ def _grid(cols: np.ndarray, voxel_size_m: float) -> tuple[np.ndarray, np.ndarray
     return (vi[0] << (2 * _BITS)) | (vi[1] << _BITS) | vi[2], None, 2 * _BITS, _BITS
 
 
+def _stable_order(keys: np.ndarray) -> np.ndarray:
+    """
+    ``np.argsort(keys, kind='stable')`` of voxel keys.
+
+    Non-negative int32 keys of a few thousand points or more sort as two stable radix passes
+    of 16 bits (numpy sorts 16-bit integers by radix, O(n); low half first, then the high
+    half of the keys in that order): 0.8 of one merge sort on a single-return revolution's
+    keys, 0.45 on a dual-return one's.
+    """
+    if keys.dtype != np.int32 or keys.shape[0] < _RADIX_MIN_POINTS:
+        return np.argsort(keys, kind='stable')
+    u = keys.view(np.uint32)
+    low = np.argsort(u.astype(np.uint16), kind='stable')  # the cast keeps the low 16 bits
+    high = (u[low] >> 16).astype(np.uint16)
+    return low[np.argsort(high, kind='stable')]
+
+
 def _sorted_positions(needles: np.ndarray, keys: np.ndarray, ar: np.ndarray) -> np.ndarray:
     """
     ``np.searchsorted(keys, needles)`` for sorted needles, by a merge (twice as fast).
@@ -158,8 +177,8 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     cols = np.ascontiguousarray(pts.T)
     keys, org, sy, sz = _grid(cols, cfg.voxel_size_m)
     # The occupied voxels and each point's, by one sort (as np.unique does, less its
-    # overhead; the points come in scan order, which the stable sort's runs exploit).
-    order = np.argsort(keys, kind='stable')
+    # overhead).
+    order = _stable_order(keys)
     sk = keys[order]
     first = np.empty(sk.shape[0], dtype=bool)
     first[0] = True
