@@ -16,7 +16,8 @@ untagged person carried a worker's name.
 
 Usage: python bench/bench_fusion_sim.py [--scenarios fixed_site backhoe_swing crowded]
 [--seeds 0 1] (seed None = the scenario's own). Visibility casting is slow (~0.13 s per
-revolution), so the streams are cached in $TMPDIR/cw_fusion_sim (``--no-cache`` to recompute).
+revolution), so the streams are cached in $TMPDIR/cw_fusion_sim, keyed by the scenario file and the
+simulator's code (``--no-cache`` to recompute).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import os
 import pickle
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -38,12 +40,18 @@ from ros_cw_safety.fusion.identity import FusionConfig, IdentityFusion, TrackObs
 from ros_cw_safety.rosenv import config_dir
 from ros_cw_safety.sim import Simulator, load_scenario
 
+sys.path.insert(0, str(Path(__file__).parent))
+from sim_revolutions import cache_key  # noqa: E402
+
 T0_NS = 1_700_000_000 * 10**9
 
 
 def streams(name: str, seed: int | None, vis_every: int, cache: bool) -> dict:
     """Per-revolution worker truth + receiver position, and the advertisements."""
-    path = Path(tempfile.gettempdir()) / 'cw_fusion_sim' / f'{name}_{seed}_{vis_every}.pkl'
+    # keyed by the scenario file and the simulator's code too (sim_revolutions.cache_key): a
+    # changed simulator or scenario must not serve old streams
+    path = (Path(tempfile.gettempdir()) / 'cw_fusion_sim'
+            / f'{cache_key(name, seed)}_{seed}_{vis_every}.pkl')
     if cache and path.exists():
         return pickle.loads(path.read_bytes())
     sim = Simulator(load_scenario(name), seed=seed, t0_ns=T0_NS)

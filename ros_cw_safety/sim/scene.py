@@ -159,6 +159,10 @@ class WorkerMotion:
             steps.append(type(steps[0])(x=steps[0].x, y=steps[0].y, speed_mps=speed))
         pos = np.array([steps[0].x, steps[0].y])
         heading = steps[0].face if steps[0].face is not None else 0.0
+        if spec.loop and steps[0].face is None:
+            # Each lap starts where the last one ended: a person keeps facing the way he
+            # walked back (or last turned), he does not turn to a default on arrival.
+            heading = self._lap_end_heading(steps, heading)
         current_posture = steps[0].posture
         for step in steps[1:]:
             if step.x is None:
@@ -189,6 +193,21 @@ class WorkerMotion:
         self.start_face = steps[0].face if steps[0].face is not None else (
             self.face[0] if len(self.face) else 0.0)
         self.end_posture = current_posture if current_posture != 'walking' else 'standing'
+
+    @staticmethod
+    def _lap_end_heading(steps: list, heading: float) -> float:
+        """Facing at the end of one pass over ``steps`` (its last walk or turn)."""
+        pos = np.array([steps[0].x, steps[0].y])
+        for step in steps[1:]:
+            if step.x is None:
+                if step.face is not None:
+                    heading = step.face
+                continue
+            target = np.array([step.x, step.y])
+            if float(np.linalg.norm(target - pos)) > 1e-9:
+                heading = math.atan2(*(target - pos)[::-1])
+            pos = target
+        return heading
 
     def at(self, t: float) -> tuple[bool, np.ndarray, float, str, float]:
         """(present, xy, heading rad, posture, speed m/s) at sim time t."""
