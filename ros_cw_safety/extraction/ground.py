@@ -162,6 +162,8 @@ class PolarGrid:
             ring = np.clip(np.searchsorted(e, lower, side='right') - 1, 0, self.rings - 1)
             self._lut = ring.astype(np.int64)
             self._lut32 = ring.astype(np.int32)
+            # The ring's first cell (ring * sectors), for the exact look-up.
+            self._lut_cell32 = (ring * self.sectors).astype(np.int32)
             self._inv_q = np.float32(1.0 / q)
             # Ranges beyond the table (and NaN, by fmin) fall in its last bin: the last ring.
             self._cap = np.float32((n_bins - 1) * q)
@@ -172,12 +174,14 @@ class PolarGrid:
         # Truncation towards zero, negative sectors wrapped (an add, not an integer modulo);
         # int32 arithmetic (float to int64 conversion is three times slower).
         sector = (azimuth * (s / (2.0 * np.pi))).astype(np.int32)
-        sector += (sector < 0) * np.int32(s)
+        sector += (sector >> 31) & np.int32(s)  # + s where negative (the sign bit's mask)
         if self._exact_q is not None:
-            ring = self._lut32[(np.fmin(range_xy, self._cap) * self._inv_q).astype(np.int32)]
-            ring *= np.int32(s)
-            ring += sector
-            return ring.astype(np.int64)
+            # np.take on int32 indices: 0.7 of a fancy-index gather here.
+            q = np.fmin(range_xy, self._cap)
+            q *= self._inv_q
+            cell = np.take(self._lut_cell32, q.astype(np.int32))
+            cell += sector
+            return cell.astype(np.int64)
         if self._lut is None:
             ring = np.searchsorted(self.edges, range_xy, side='right').astype(np.int64) - 1
             np.clip(ring, 0, self.rings - 1, out=ring)
@@ -312,8 +316,18 @@ class GroundEstimator:
         n = np.vstack([n[ok], prior.normal[None, :]])
         d = -np.einsum('ij,ij->i', n, np.vstack([p0[ok], -prior.d * prior.normal[None, :]]))
         t2 = cfg.plane_inlier_m ** 2
-        res = sx[:, None] * n[:, 0] + sy[:, None] * n[:, 1] + sz[:, None] * n[:, 2] + d
-        cost = np.minimum(res * res, t2).sum(axis=0)
+        # The residuals (m, K) in place, from contiguous normal components (the same operations
+        # in the same order as sx n0 + sy n1 + sz n2 + d, without five fresh temporaries).
+        n0, n1, n2 = (np.ascontiguousarray(n[:, i]) for i in range(3))
+        res = sx[:, None] * n0
+        tmp = sy[:, None] * n1
+        res += tmp
+        np.multiply(sz[:, None], n2, out=tmp)
+        res += tmp
+        res += d
+        np.multiply(res, res, out=res)
+        np.minimum(res, t2, out=res)
+        cost = res.sum(axis=0)
         best = int(np.argmin(cost))
         plane, inliers = self._refine(sample, n[best], float(d[best]))
         if plane is None:
@@ -518,15 +532,18 @@ class GroundEstimator:
             & (rms <= cfg.max_cell_rms_m)
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
-        n_vert = np.bincount(cell[np.flatnonzero(vertical)], minlength=nc)
+        # (A valid point is vertical or a candidate: the vertical ones counted as the rest.)
         n_all = np.bincount(cell if all_valid else cell[np.flatnonzero(valid)], minlength=nc)
+        n_cand = np.bincount(c, minlength=nc)
+        n_vert = n_all - n_cand
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
         # A cell whose points are mostly wall feet (the lowest return of a hoarding or a cabin
         # seen across the ground before it, up to a ring spacing above that ground) is a line
         # on a wall, not a patch of ground: its points are ground only on the plane of an
         # adjacent ground cell.
-        n_foot = np.bincount(cell[np.flatnonzero(foot & cand)], minlength=nc)
-        foot_cell = flat & (n_foot > _FOOT_FRACTION * (n_all - n_vert))
+        foot_v = foot[vi]  # the candidates' feet
+        n_foot = np.bincount(c[np.flatnonzero(foot_v)], minlength=nc)
+        foot_cell = flat & (n_foot > _FOOT_FRACTION * n_cand)
         flat &= ~foot_cell
         seed_cell = flat & (mz <= cfg.seed_height_m)
         # Join flat neighbours whose heights differ by a walkable slope or step.
@@ -558,7 +575,7 @@ class GroundEstimator:
         gc = ground_cell[c]
         # A wall's foot is up to a ring spacing above the ground before it; a foot is ground
         # only close to a ground plane.
-        thr = np.where(foot[vi], np.float32(_FOOT_LEVEL_M), np.float32(cfg.ground_threshold_m))
+        thr = np.where(foot_v, np.float32(_FOOT_LEVEL_M), np.float32(cfg.ground_threshold_m))
         is_g = gc & (dh <= thr) & (dh >= -cfg.below_ground_m)
         # Only points near their own cell's plane can lie on a neighbour's (a wall a metre up
         # cannot), and only in cells with a ground cell beside them: the four neighbour planes
