@@ -153,6 +153,13 @@ def _stable_order(keys: np.ndarray) -> np.ndarray:
     return low[np.argsort(high, kind='stable')]
 
 
+def _padded_index(ri: RangeImage) -> np.ndarray:
+    """The range image's flat (17 * W,) index with a row of -1 above the top ring."""
+    if ri.index_padded is None:
+        ri.index_padded = np.concatenate([ri.index, np.full((1, ri.width), -1, np.int64)])
+    return ri.index_padded.reshape(-1)
+
+
 def _sorted_positions(needles: np.ndarray, keys: np.ndarray, ar: np.ndarray) -> np.ndarray:
     """
     ``np.searchsorted(keys, needles)`` for sorted needles, by a merge (twice as fast).
@@ -215,11 +222,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
         local = np.full(select.shape[0] + 1, -1, dtype=np.int64)
         local[idx] = np.arange(idx.size)
         # The pixel one ring up, for the selected points only (-1, no return: local[-1]).
-        w = ri.width
-        pix = ri.pixel[idx] + w
-        flat = ri.index.reshape(-1)
-        up = flat[np.minimum(pix, flat.shape[0] - 1)]
-        up[pix >= flat.shape[0]] = -1
+        up = _padded_index(ri)[ri.pixel[idx] + ri.width]
         up_local = local[up]
         a = np.flatnonzero(up_local >= 0)
         if a.size:
@@ -435,17 +438,13 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     local[g] = np.arange(g.size)
     owner = lab[sel]
     w = ri.width
-    flat = ri.index.reshape(-1)
+    flat = _padded_index(ri)  # one ring up from the top ring: -1
     row = ri.pixel[g] // w
     col = ri.pixel[g] % w
     rg = ri.range_xy_m[g]
     a_list, b_list = [], []
     for dr, dc in ((0, 1), (0, 2), (1, 0)):
-        rr = row + dr
-        ok = rr < flat.shape[0] // w
-        nb = np.full(g.size, -1, dtype=np.int64)
-        pix = rr[ok] * w + (col[ok] + dc) % w
-        nb[ok] = flat[pix]
+        nb = flat[(row + dr) * w + (col + dc) % w]
         j = local[nb]  # -1 where no point or not in a big cluster (local[-1] = -1)
         m = np.flatnonzero(j >= 0)
         m = m[owner[j[m]] == owner[m]]

@@ -26,8 +26,10 @@ class RangeImage:
     row 0 for invalid points), ``azimuth_rad`` (float32, atan2(y, x)), ``range_xy_m``
     (horizontal range, float32). Per pixel (16, W): ``index`` (int64 point index, -1 where
     no return; int64 because gathers by int32 indices are several times slower);
-    :func:`record_image` builds the 7D record (16, W, 7) from it. ``n_bad`` counts NaN/inf
-    points.
+    :func:`record_image` builds the 7D record (16, W, 7) from it. ``index_padded`` (17, W):
+    ``index`` (its first 16 rows) and a row of -1 above, so that the pixel one ring up is
+    looked up without a bounds test (``index_padded.reshape(-1)[pixel + W]``). ``n_bad``
+    counts NaN/inf points.
     """
 
     valid: np.ndarray
@@ -41,6 +43,7 @@ class RangeImage:
     scene: int
     width: int
     pixel: np.ndarray | None = None
+    index_padded: np.ndarray | None = None
 
 
 def project(
@@ -83,15 +86,20 @@ def project(
     valid = finite & (rng2 >= np.float32(min_range_m) ** 2) \
         & (rng2 <= np.float32(max_range_m) ** 2) & (ring.view(np.uint16) < LAYERS)
     az = np.arctan2(y, x)
-    # Truncation towards zero, then negative bins wrapped (an add, not an integer modulo).
+    # Truncation towards zero, then negative bins wrapped (an add, not an integer modulo:
+    # the sign bit spread by the shift masks the width in).
     col = (az * np.float32(width / (2.0 * np.pi))).astype(np.int32)
-    col += (col < 0) * np.int32(width)
-    index = np.full((LAYERS, width), -1, dtype=np.int64)
+    col += (col >> 31) & np.int32(width)
+    padded = np.full((LAYERS + 1, width), -1, dtype=np.int64)
+    index = padded[:LAYERS]
     flat = index.reshape(-1)
     all_valid = bool(valid.all())
     row = ring if all_valid else np.where(valid, ring, 0).astype(np.int16)
-    pixel = row.astype(np.int64) * width + col
-    vi = np.flatnonzero(valid)
+    # In int32 (16 rows of a few thousand columns), widened once.
+    pixel = row * np.int32(width)
+    pixel += col
+    pixel = pixel.astype(np.int64)
+    vi = np.arange(n) if all_valid else np.flatnonzero(valid)
     if vi.size:
         pix = pixel if all_valid else pixel[vi]
         flat[pix] = vi
@@ -106,7 +114,8 @@ def project(
     return RangeImage(valid=valid, finite=finite, row=row, col=col,
                       azimuth_rad=az.astype(np.float32, copy=False),
                       range_xy_m=r_xy.astype(np.float32, copy=False), index=index,
-                      n_bad=n_bad, scene=scene, width=width, pixel=pixel)
+                      n_bad=n_bad, scene=scene, width=width, pixel=pixel,
+                      index_padded=padded)
 
 
 def neighbour(ri: RangeImage, drow: int) -> np.ndarray:
