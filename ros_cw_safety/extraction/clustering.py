@@ -455,15 +455,16 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     nseg, seg = components(g.size, a[~step], b[~step])
     # Per piece: extent, points, height above ground.
     cnt = np.bincount(seg, minlength=nseg)
-    ps = np.take(xyz, g, axis=0)
-    ag = above_ground[g].astype(np.float64)
-    mins = np.full((nseg, 3), np.inf)
-    maxs = np.full((nseg, 3), -np.inf)
-    for i in range(2):
-        np.minimum.at(mins[:, i], seg, ps[:, i])
-        np.maximum.at(maxs[:, i], seg, ps[:, i])
-    np.minimum.at(mins[:, 2], seg, ag)
-    np.maximum.at(maxs[:, 2], seg, ag)
+    # Per piece as contiguous float64 columns: ufunc.at takes its fast path only on
+    # contiguous operands of one dtype (strided float32 columns into strided float64 ones
+    # were 0.2 ms per revolution).
+    mins = np.full((3, nseg), np.inf)
+    maxs = np.full((3, nseg), -np.inf)
+    for i, v in enumerate((np.take(xyz[:, 0], g), np.take(xyz[:, 1], g), above_ground[g])):
+        v = v.astype(np.float64)
+        np.minimum.at(mins[i], seg, v)
+        np.maximum.at(maxs[i], seg, v)
+    mins, maxs = mins.T, maxs.T
     side = np.maximum(maxs[:, 0] - mins[:, 0], maxs[:, 1] - mins[:, 1])
     piece_static = np.bincount(seg, weights=is_static, minlength=nseg) / np.maximum(cnt, 1)
     person = ((cnt >= 5) & (side <= person_side_m) & (mins[:, 2] <= 1.2)
