@@ -271,9 +271,16 @@ class Extractor:
         # The map is asked only where the answer matters: the bucket is never static, and
         # only weak workers are protected by the agent memory of the columns.
         strong = worker & ~weak
-        ask = of(cls != contract.CLASS_BUCKET)
-        static_pt = smap.static_mask_at(vox[ask], stamp_ns)
-        frac = np.bincount(ci[ask], static_pt, k) / np.maximum(n_of, 1)
+        bucket = cls == contract.CLASS_BUCKET
+        if bucket.any():
+            ask = of(~bucket)
+            ci_ask = ci[ask]
+            static_pt = smap.static_mask_at(vox[ask], stamp_ns)
+        else:
+            ci_ask = ci
+            static_pt = smap.static_mask_at(vox, stamp_ns)
+        # Counts of static points (integers: the same fractions as summing ones).
+        frac = np.bincount(ci_ask[static_pt], minlength=k) / np.maximum(n_of, 1)
         mostly = frac >= self.cfg.background.static_fraction
         ask = of(weak)
         recent = np.bincount(ci[ask], smap.agent_recent_at(col[ask], stamp_ns), k) > 0
