@@ -41,8 +41,12 @@ def components(n: int, a: np.ndarray, b: np.ndarray) -> tuple[int, np.ndarray]:
     paths fully, so the number of components joined by edges at least halves per round
     (two rounds on a revolution's voxels); twice as fast as building a sparse matrix.
     """
-    lab = _hook(np.arange(n, dtype=np.int64), np.asarray(a, dtype=np.int64),
-                np.asarray(b, dtype=np.int64))
+    a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+    lab = np.arange(n, dtype=np.int64)
+    if a.size:
+        # The first round without gathers: every node is its own root.
+        np.minimum.at(lab, np.maximum(a, b), np.minimum(a, b))
+        lab = _hook(_compress(lab), a, b)
     return _number(lab)
 
 
