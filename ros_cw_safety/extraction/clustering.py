@@ -182,10 +182,13 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     if idx.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return Clusters(idx, z, z, z, np.zeros(0, np.int64), 0)
-    pts = np.take(xyz, idx, axis=0)
     # Contiguous coordinate columns: per-point arithmetic on the strided columns of an (n, 3)
-    # array is several times slower.
-    cols = np.ascontiguousarray(pts.T)
+    # array is several times slower. (From an (N, 3) view of contiguous columns, xyz = c.T,
+    # gathered along them directly.)
+    if xyz.T.flags.c_contiguous:
+        cols = np.take(xyz.T, idx, axis=1)
+    else:
+        cols = np.ascontiguousarray(np.take(xyz, idx, axis=0).T)
     keys, org, sy, sz = _grid(cols, cfg.voxel_size_m)
     # The occupied voxels and each point's, by one sort (as np.unique does, less its
     # overhead).

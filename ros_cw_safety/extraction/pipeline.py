@@ -154,9 +154,10 @@ class Extractor:
                 mcfg.bucket_size_m, self._static_points(xyz, select, stamp_ns, sensor_pose))
             if not front.any():
                 front = None
-        cl = cluster(xyz, select if front is None else select & ~front, ri, ccfg)
+        # (cols.T: the clustering gathers along contiguous coordinate columns.)
+        cl = cluster(cols.T, select if front is None else select & ~front, ri, ccfg)
         if self._static_points_known(sensor_pose):
-            cl = split_people(xyz, cl, ri, gr.above_ground_m, ccfg.voxel_size_m,
+            cl = split_people(cols.T, cl, ri, gr.above_ground_m, ccfg.voxel_size_m,
                               lambda idx: self._static_of(xyz, idx, select, stamp_ns,
                                                           sensor_pose))
         if front is not None:
