@@ -17,7 +17,8 @@ worker's centroid was near it within ``agent_memory_s``.
 Weak worker candidates (low, or on one ring only: a cone, a rope between posts, a crouching
 person) are written into it, and one that has stood still for ``static_after_s`` becomes
 static, unless a confident worker (upright, on several rings) stood on that ground within
-``agent_memory_s``: the map keeps, per ground column, when an agent was last there. So a cone
+``agent_memory_s``: the map keeps, per ground column, when an agent was last there (in two
+revolutions running: one revolution's false worker marks nothing). So a cone
 or a rope is static after a few seconds, but a person who walked in and crouched to work stays
 a worker however long he stays down.
 
@@ -42,6 +43,9 @@ _AROUND_X = np.repeat(np.arange(-1, 2), 3)
 _AROUND_Y = np.tile(np.arange(-1, 2), 3)
 # The columns either side of a voxel's (hold_occluded).
 _FIVE_COLUMNS = np.arange(-2, 3)
+# Two confident workers' centroids this close in successive revolutions are one person
+# (walking at 2 m/s he moves 0.2 m a revolution).
+_CONFIRM_M = 0.6
 
 
 class StaticMap:
@@ -55,9 +59,12 @@ class StaticMap:
         self._score = np.zeros(n, dtype=np.float32)
         self._last_s = np.zeros(n, dtype=np.float32)
         self._agent_s = np.full(self._nxy * self._nxy, -np.inf, dtype=np.float32)
+        # When a confident worker was last on a column, confirmed or not (mark_agents_at).
+        self._agent_seen_s = np.full(self._nxy * self._nxy, -np.inf, dtype=np.float32)
         self._thin_s = np.full(self._nxy * self._nxy, -np.inf, dtype=np.float32)
-        # Where confident workers' centroids were (odom x, y, time s): finer than the columns.
-        self._agent_xyt = np.zeros((0, 3), dtype=np.float32)
+        # Where confident workers' centroids were (odom x, y, time s, confirmed 0/1): finer
+        # than the columns (see mark_agent_centres).
+        self._agent_xyt = np.zeros((0, 4), dtype=np.float32)
         # Voxels of small objects (cones, posts) whose memory is kept while something hides
         # them; see hold_occluded.
         self._small = np.zeros(0, dtype=np.int64)
@@ -71,8 +78,9 @@ class StaticMap:
         self._score[:] = 0.0
         self._last_s[:] = 0.0
         self._agent_s[:] = -np.inf
+        self._agent_seen_s[:] = -np.inf
         self._thin_s[:] = -np.inf
-        self._agent_xyt = np.zeros((0, 3), dtype=np.float32)
+        self._agent_xyt = np.zeros((0, 4), dtype=np.float32)
         # Voxels of small objects (cones, posts) whose memory is kept while something hides
         # them; see hold_occluded.
         self._small = np.zeros(0, dtype=np.int64)
@@ -108,17 +116,31 @@ class StaticMap:
         self.mark_agents_at(self._column(xyz_odom), stamp_ns)
 
     def mark_agents_at(self, col: np.ndarray, stamp_ns: int) -> None:
-        """:meth:`mark_agents` for the ground columns of the points (see :meth:`locate`)."""
+        """
+        :meth:`mark_agents` for the ground columns of the points (see :meth:`locate`).
+
+        A column becomes an agent's once confident workers were on it in two revolutions at
+        most ``max_gap_s`` apart: a person is there in every revolution, but one revolution's
+        false worker (a window onto a parked truck's side between the arm's pieces, while the
+        map is still learning it) would otherwise protect what shows there for
+        ``agent_memory_s`` (fixed_site: pieces of the truck's side as workers minutes later).
+        """
         col = col[col >= 0]
         if col.size == 0:
             return
         # The columns around too: a person's footprint shifts as he crouches or turns. All
-        # nine offsets at once (every one is written the same time).
+        # nine offsets at once (every one is written the same time; duplicates read and write
+        # the same values).
         n = self._nxy
         jx = (col // n)[:, None] + _AROUND_X
         jy = (col % n)[:, None] + _AROUND_Y
         ok = (jx >= 0) & (jx < n) & (jy >= 0) & (jy < n)
-        self._agent_s[(jx * n + jy)[ok]] = self._now_s(stamp_ns)
+        j = (jx * n + jy)[ok]
+        now = self._now_s(stamp_ns)
+        seen = self._agent_seen_s[j]
+        again = (seen < now) & (now - seen <= self.cfg.max_gap_s)
+        self._agent_s[j[again]] = now
+        self._agent_seen_s[j] = now
 
     def agent_recent(self, xyz_odom: np.ndarray, stamp_ns: int) -> np.ndarray:
         """Per point (N,) bool: a confident worker stood on its column within agent_memory_s."""
@@ -199,19 +221,41 @@ class StaticMap:
         self._last_s[hidden] = now
 
     def mark_agent_centres(self, xy_odom: np.ndarray, stamp_ns: int) -> None:
-        """Remember where confident workers' centroids (K, 2) in odom are now."""
+        """
+        Remember where confident workers' centroids (K, 2) in odom are now.
+
+        A centroid is confirmed by another within ``_CONFIRM_M`` of it in another revolution
+        at most ``max_gap_s`` apart (a person is there in every revolution); one left
+        unconfirmed for longer was one revolution's false worker (a window onto a truck's side
+        while the map is still learning it) and protects nothing (:meth:`agent_near`).
+        """
         now = self._now_s(stamp_ns)
-        keep = self._agent_xyt[:, 2] >= now - self.cfg.agent_memory_s
-        new = np.column_stack([xy_odom, np.full(xy_odom.shape[0], now)]).astype(np.float32)
-        self._agent_xyt = np.vstack([self._agent_xyt[keep], new])
+        a = self._agent_xyt[self._agent_xyt[:, 2] >= now - self.cfg.agent_memory_s]
+        xy = np.asarray(xy_odom, dtype=np.float32).reshape(-1, 2)
+        new = np.column_stack([xy, np.full(xy.shape[0], now), np.zeros(xy.shape[0])]
+                              ).astype(np.float32)
+        recent = np.flatnonzero((a[:, 2] < now) & (a[:, 2] >= now - self.cfg.max_gap_s))
+        if recent.size and xy.shape[0]:
+            close = np.hypot(xy[:, None, 0] - a[recent, 0][None, :],
+                             xy[:, None, 1] - a[recent, 1][None, :]) <= _CONFIRM_M
+            new[:, 3] = close.any(axis=1)
+            a[recent[close.any(axis=0)], 3] = 1.0
+        self._agent_xyt = np.vstack([a, new])
 
     def agent_near(self, xy_odom: np.ndarray, stamp_ns: int, radius_m: float) -> bool:
-        """A confident worker's centroid was within ``radius_m`` of ``xy_odom`` (2,)."""
+        """
+        A confident worker's centroid was within ``radius_m`` of ``xy_odom`` (2,).
+
+        Within ``agent_memory_s``: confirmed ones, or ones still young enough (``max_gap_s``)
+        to be.
+        """
         a = self._agent_xyt
         if a.shape[0] == 0:
             return False
+        now = self._now_s(stamp_ns)
         near = np.hypot(a[:, 0] - xy_odom[0], a[:, 1] - xy_odom[1]) <= radius_m
-        return bool(np.any(near & (a[:, 2] >= self._now_s(stamp_ns) - self.cfg.agent_memory_s)))
+        counts = (a[:, 3] > 0) | (a[:, 2] >= now - self.cfg.max_gap_s)
+        return bool(np.any(near & counts & (a[:, 2] >= now - self.cfg.agent_memory_s)))
 
     def mark_thin(self, xyz_odom: np.ndarray, stamp_ns: int) -> None:
         """Remember one-ring hits (points (N, 3) in odom) of this revolution."""

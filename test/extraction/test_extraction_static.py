@@ -86,3 +86,38 @@ def test_a_person_learned_while_crouching_far_off_is_a_worker_again_when_he_stan
         stood = _near(res, x, y)
         assert stood.size == 1 and stood['object_class'][0] == contract.CLASS_WORKER
         assert stood['moving'][0] == 1
+
+
+def test_a_column_is_an_agents_only_once_confident_workers_were_on_it_in_two_revolutions(
+) -> None:
+    # One revolution's false worker (a window onto a truck's side between the arm's pieces)
+    # must not protect what shows there for minutes; a person is there in every revolution.
+    from ros_cw_safety.extraction.background import StaticMap
+
+    smap = StaticMap(BackgroundConfig(mode='fixed'))
+    here, there = np.array([[12.3, 3.0, 0.0]]), np.array([[2.0, 6.0, 0.0]])
+    smap.mark_agents(here, 0)
+    assert not smap.agent_recent(here, 1 * REV_NS)[0]
+    smap.mark_agents(there, 30 * REV_NS)  # 3 s later: beyond max_gap_s of the first mark
+    smap.mark_agents(here, 30 * REV_NS)
+    assert not smap.agent_recent(here, 31 * REV_NS)[0]
+    smap.mark_agents(there, 31 * REV_NS)
+    assert smap.agent_recent(there, 100 * REV_NS)[0]
+    assert not smap.agent_recent(here, 100 * REV_NS)[0]
+
+
+def test_a_confident_workers_centroid_protects_its_spot_only_when_seen_again_next_revolution(
+) -> None:
+    from ros_cw_safety.extraction.background import StaticMap
+
+    smap = StaticMap(BackgroundConfig(mode='fixed'))
+    once, twice = np.array([[12.35, 2.6]]), np.array([[2.0, 6.0]])
+    smap.mark_agent_centres(np.vstack([once, twice]), 0)
+    smap.mark_agent_centres(twice + 0.1, 1 * REV_NS)  # he walked 0.14 m
+    # Young marks may still be confirmed: both count for max_gap_s (2 s).
+    assert smap.agent_near(once[0], 10 * REV_NS, 0.6)
+    # Later only the confirmed one (the false worker of one revolution protects nothing).
+    assert not smap.agent_near(once[0], 50 * REV_NS, 0.6)
+    assert smap.agent_near(twice[0], 50 * REV_NS, 0.6)
+    assert smap.agent_near(twice[0], 2000 * REV_NS, 0.6)  # within agent_memory_s (300 s)
+    assert not smap.agent_near(twice[0], 3100 * REV_NS, 0.6)
