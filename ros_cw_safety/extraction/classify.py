@@ -338,7 +338,16 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     next_z = np.where(has_over, beam_z[rows, over], h)
     low_top = ((h >= _LOW_TOP_M) & ~capped
                & (next_z >= cfg.worker_min_height_m + _LOW_TOP_MARGIN_M))
-    high_enough = (h >= cfg.worker_min_height_m) | low_top
+    # Seen through a gap: every laser that would hit a person's body (up to his shoulders;
+    # above them his head is narrower than what shows of him) at its range and does not land
+    # on the candidate is cut off by something nearer (or by the machine under the scanner).
+    # What shows is any part of a person (one ring of him between the arm's pieces, his legs
+    # under it); in the open the lasers above a rope or a low piece pass beyond it.
+    person_rows = above & (beam_z <= _HEAD_BOTTOM_M)
+    on_it = (beam_z >= (bottom - 0.1)[:, None]) & (beam_z <= (h + 0.1)[:, None])
+    through_gap = (np.any(person_rows & on_it, axis=1)
+                   & ~np.any(person_rows & ~on_it & ~(in_front | hidden), axis=1))
+    high_enough = (h >= cfg.worker_min_height_m) | low_top | (through_gap & (h >= _LOW_TOP_M))
     # What shows of a person whose legs a nearer object hides (the machine's deck and cab
     # roof behind a scanner on it), or who is lower than the lowest laser passes over them
     # (crouching near a high mount): no laser under it sees past it.
@@ -371,7 +380,8 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # A person hit by several lasers shows on more than one of them (a lone ring segment at
     # head height in the open is a rope, a truck's edge or a roof line), unless the lasers
     # under the one that hits him are hidden or pass under the ground.
-    rings_ok = (extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4) | upper_part
+    rings_ok = ((extras['rings'] >= 2) | (expected_person_rings(rng, hs) < 4) | upper_part
+                | through_gap)
     # A piece cut off a cluster against the background (clustering.split_people) stands on
     # the ground: no laser under it sees past it (the bucket over the truck it dumps into).
     piece = extras.get('piece')
