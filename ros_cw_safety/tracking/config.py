@@ -95,6 +95,26 @@ class TrackerConfig:
     coast_velocity_decay_per_s: float = field(default=0.3, metadata=meta(
         'Fraction of the velocity lost per second while coasting (an occluded worker is more '
         'likely to stop than to keep walking straight).', min=0.0, max=1.0))
+    coast_shadow_test: bool = field(default=True, metadata=meta(
+        'A coasting track whose prediction lies in no candidate\'s shadow (nothing seen nearer '
+        'in its azimuth) and not below the lowest laser stops there: the worker would be seen '
+        'there, so he stopped or turned out of sight (fixed_site: w2 crouching in the pit, '
+        'the track drifted 1 m across it). bench_tracker_sim.py, pooled MOTA fixed_site seeds '
+        '0-4 0.882 -> 0.892, backhoe_swing seeds 0-2 0.938 -> 0.946, crowded unchanged.'))
+    coast_shadow_margin_m: float = field(default=0.3, metadata=meta(
+        'A shadow is widened by this at the track\'s range (a person\'s half width), m.',
+        min=0.0, max=2.0))
+    coast_shadow_depth_m: float = field(default=0.2, metadata=meta(
+        'An occluder must be at least this much nearer the sensor than the track, m.',
+        min=0.0, max=5.0))
+    coast_blind_elevation_deg: float = field(default=-13.5, metadata=meta(
+        'A track whose top is seen below this elevation (sensor frame) is out of every laser\'s '
+        'sight: the VLP-16\'s lowest laser is at -15 deg, and a top less than 1.5 deg above '
+        'it meets one laser at most (crowded: a worker walking towards the machine under the '
+        'scanner 3 m up vanishes 5 m from it and walks on), deg.', min=-90.0, max=90.0))
+    coast_open_grace_s: float = field(default=0.3, metadata=meta(
+        'A coasting track keeps its velocity this long whatever the shadows: the extraction '
+        'misses a worker in plain view for a revolution or three, s.', min=0.0, max=10.0))
     max_speed_worker_mps: float = field(default=3.5, metadata=meta(
         'Speed limit of a worker; a detection implying more is a spike, m/s.', min=0.1))
     max_speed_bucket_mps: float = field(default=8.0, metadata=meta(

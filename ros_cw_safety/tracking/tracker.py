@@ -9,8 +9,9 @@ the workers (the papers' Figure 4 problem). Per revolution::
     gate: squared Mahalanobis distance, a hard distance limit, the class speed limit (spikes)
     associate: Hungarian on d^2 + ln|S| (or the papers' nearest cluster, greedy)
     update matched tracks (Kalman), vote the class, low-pass height and size
-    coast unmatched confirmed tracks (flagged occluded), drop tentative ones that cannot
-    confirm, birth tentative tracks
+    coast unmatched confirmed tracks (flagged occluded); a coasting prediction in no candidate's
+    shadow and not below the lowest laser stops (the worker would be seen there); drop
+    tentative tracks that cannot confirm, birth tentative tracks
     delete confirmed tracks unseen longer than the hold (kept for re-identification)
     status: moving / stopping from the smoothed speed with hysteresis, sitting from height
 
@@ -121,6 +122,7 @@ class TrackerCounters:
     tracks_deleted: int = 0
     reidentified: int = 0
     reid_undone: int = 0
+    coasts_stopped: int = 0  # coasting tracks stopped in view (out of every shadow)
     extra: dict[str, int] = field(default_factory=dict)
 
 
@@ -255,7 +257,7 @@ class Tracker:
             'revs': np.zeros(n, np.int64),  # revolutions since birth
             'hits': np.zeros(n, np.int64), 'votes': np.zeros((n, _N_CLASSES)),
             'klass': np.zeros(n, np.int64), 'size': np.zeros((n, 3)),
-            'z': np.zeros(n), 'height': np.zeros(n), 'speed': np.zeros(n),
+            'z': np.zeros(n), 'top': np.zeros(n), 'height': np.zeros(n), 'speed': np.zeros(n),
             'standing': np.zeros(n), 'confirmed': np.zeros(n, bool),
             'occluded': np.zeros(n, bool), 'moving': np.zeros(n, bool),
             'sitting': np.zeros(n, bool),
@@ -313,6 +315,8 @@ class Tracker:
         size = np.stack([dets['max_x'] - dets['min_x'], dets['max_y'] - dets['min_y'],
                          dets['max_z'] - dets['min_z']], axis=1).astype(float)
         scan_dt = np.zeros(len(dets))
+        # The sensor at the revolution stamp (odom <- velodyne): the origin of the shadows.
+        stamp_pose = np.eye(4) if pose is None else np.asarray(pose, float)
         if pose is not None and len(dets):
             pose = np.asarray(pose, float)
             if c.compensate_scan_time:
@@ -329,6 +333,8 @@ class Tracker:
         if not finite.all():
             self.counters.nan_dropped += int((~finite).sum())
             dets, scan_dt, xyz, size = dets[finite], scan_dt[finite], xyz[finite], size[finite]
+            if pose is not None and pose.ndim == 3:
+                pose = pose[finite]
         self.counters.updates += 1
 
         dt = 0.0 if self._last_ns is None else (stamp_ns - self._last_ns) * 1e-9
@@ -336,6 +342,9 @@ class Tracker:
         self._predict(dt)
 
         z = xyz[:, :2]
+        # The box top in odom (a level sensor's vertical offsets): what the lowest laser must
+        # reach for the object to be seen at all.
+        top = xyz[:, 2] + (dets['max_z'] - dets['z']).astype(float)
         det_class = dets['object_class'].astype(np.int64).clip(0, _N_CLASSES - 1)
         height = dets['height_m'].astype(float)
         ti, di = self._associate(z, stamp_ns, det_class)
@@ -352,15 +361,18 @@ class Tracker:
             self._x[ti], self._p[ti] = self._kalman_update(self._x[ti], self._p[ti], zt)
             if self.config.status_accel_std_mps2 > 0.0:
                 self._xs[ti], self._ps[ti] = self._kalman_update(self._xs[ti], self._ps[ti], zt)
-            self._observe(ti, xyz[di, 2], size[di], height[di], z[di], det_class[di],
+            self._observe(ti, xyz[di, 2], top[di], size[di], height[di], z[di], det_class[di],
                           stamp_ns, dt)
         if self._provisional:
             self._probation(stamp_ns)
         self._miss(~matched)
+        if self.config.coast_shadow_test and st['occluded'].any():
+            self._shadow(dets, stamp_pose if pose is None else pose, stamp_pose)
         unmatched = np.ones(len(dets), dtype=bool)
         unmatched[di] = False
         if unmatched.any():
-            self._birth(xyz[unmatched, 2], size[unmatched], height[unmatched], z[unmatched],
+            self._birth(xyz[unmatched, 2], top[unmatched], size[unmatched], height[unmatched],
+                        z[unmatched],
                         det_class[unmatched], stamp_ns)
         # After the association: a track at the end of its hold still takes this revolution's
         # detection (a worker hidden for exactly the hold keeps its track).
@@ -413,6 +425,53 @@ class Tracker:
             self._x[occluded, 2:] *= keep
             if status:
                 self._xs[occluded, 2:] *= keep
+
+    def _shadow(self, dets: np.ndarray, pose: np.ndarray, stamp_pose: np.ndarray) -> None:
+        # A worker out of sight stands in the shadow of something the sensor sees nearer (a
+        # truck, the machine, another person), or where no laser reaches (below the lowest
+        # laser, close to a scanner high on a machine). A coasting prediction in neither stands
+        # where he would have been seen: he stopped or turned out of sight (fixed_site: w2
+        # crouching in the pit, where the constant velocity drifted 1 m across the pit in 3 s).
+        # The track stops there; within the grace, the extraction's own short misses of a
+        # worker in plain view keep his walk.
+        c = self.config
+        st = self._s
+        occ = np.flatnonzero(st['occluded'])
+        unseen_s = (self._last_ns - st['last_seen_ns'][occ]) * 1e-9
+        occ = occ[unseen_s > c.coast_open_grace_s + 1e-6]
+        if not len(occ):
+            return
+        # Each track in the sensor frame at the stamp: its top against the lowest laser.
+        top = np.empty((len(occ), 3))
+        top[:, :2] = self._x[occ, :2]
+        top[:, 2] = st['top'][occ]
+        top = (top - stamp_pose[:3, 3]) @ stamp_pose[:3, :3]
+        rng = np.hypot(top[:, 0], top[:, 1])
+        shadowed = top[:, 2] < rng * math.tan(math.radians(c.coast_blind_elevation_deg))
+        if len(dets) and not shadowed.all():
+            # Each candidate's azimuth span (its box corners, sensor frame) and nearest range;
+            # a candidate seen at another scan time is turned by the sensor's yaw since.
+            xs = np.array([dets['min_x'], dets['max_x']], float)  # (2, m)
+            ys = np.array([dets['min_y'], dets['max_y']], float)
+            near = np.hypot(np.clip(0.0, xs[0], xs[1]), np.clip(0.0, ys[0], ys[1]))
+            az = np.arctan2(top[:, 1], top[:, 0])[:, None, None]
+            if pose.ndim == 3:
+                # The sensor's yaw at each candidate's scan time, from the stamp's.
+                az = az - (np.arctan2(pose[:, 1, 0], pose[:, 0, 0])
+                           - math.atan2(stamp_pose[1, 0], stamp_pose[0, 0]))[None, None, :]
+            off = np.arctan2(ys[:, None, :], xs[None, :, :]).reshape(1, 4, -1) - az
+            off = np.mod(off + math.pi, 2 * math.pi) - math.pi  # (n, 4, m)
+            lo, hi = off.min(axis=1), off.max(axis=1)  # (n, m)
+            margin = np.arctan2(c.coast_shadow_margin_m, np.maximum(rng, 0.1))[:, None]
+            hides = (lo <= margin) & (hi >= -margin) & (hi - lo < math.pi)
+            hides &= near[None, :] < (rng - c.coast_shadow_depth_m)[:, None]
+            shadowed |= hides.any(axis=1)
+        stop = occ[~shadowed]
+        if len(stop):
+            self.counters.coasts_stopped += int(
+                np.count_nonzero(self._x[stop, 2:].any(axis=1)))
+            self._x[stop, 2:] = 0.0
+            self._xs[stop, 2:] = 0.0
 
     @functools.lru_cache(maxsize=8)  # noqa: B019 - a few distinct dt per tracker
     def _transition(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -601,7 +660,8 @@ class Tracker:
     def _alpha(self, dt: float, tau: float) -> float:
         return 1.0 if tau <= 0.0 or dt <= 0.0 else 1.0 - math.exp(-dt / tau)
 
-    def _observe(self, ti: np.ndarray, zc: np.ndarray, size: np.ndarray, height: np.ndarray,
+    def _observe(self, ti: np.ndarray, zc: np.ndarray, top: np.ndarray, size: np.ndarray,
+                 height: np.ndarray,
                  z: np.ndarray, klass: np.ndarray, stamp_ns: int, dt: float) -> None:
         c = self.config
         st = self._s
@@ -627,6 +687,7 @@ class Tracker:
         a = self._alpha(dt, c.height_smoothing_s)
         st['size'][ti] += a * (size - st['size'][ti])
         st['z'][ti] += a * (zc - st['z'][ti])
+        st['top'][ti] += a * (top - st['top'][ti])
         st['height'][ti] += a * (height - st['height'][ti])
         newly = ~st['confirmed'][ti] & (np.bitwise_count(st['window'][ti]) >= c.confirm_hits)
         st['confirmed'][ti[newly]] = True
@@ -654,7 +715,8 @@ class Tracker:
         if dead.any():
             self._remove(~dead)
 
-    def _birth(self, zc: np.ndarray, size: np.ndarray, height: np.ndarray, z: np.ndarray,
+    def _birth(self, zc: np.ndarray, top: np.ndarray, size: np.ndarray, height: np.ndarray,
+               z: np.ndarray,
                klass: np.ndarray, stamp_ns: int) -> None:
         c = self.config
         n = len(z)
@@ -672,6 +734,7 @@ class Tracker:
         new['klass'] = klass.copy()
         new['size'] = size.copy()
         new['z'] = zc.copy()
+        new['top'] = top.copy()
         new['height'] = height.copy()
         new['standing'][:] = c.standing_height_m
         new['confirmed'][:] = c.confirm_hits <= 1

@@ -125,6 +125,53 @@ def test_worker_behind_a_truck_for_three_seconds_keeps_its_id() -> None:
     assert abs(reappeared.x - frames[61][1][0]) < 0.2
 
 
+def test_a_coasting_track_walks_on_in_a_shadow_and_stops_in_view() -> None:
+    # A worker walking at 1 m/s vanishes at x = -2: behind a truck (its shadow covers his
+    # path) his track walks on; with nothing nearer in his azimuth he would be seen where the
+    # walk leads, so he stopped out of sight (crouched, a pit) and the track stops after the
+    # grace (0.3 s) for the extraction's own misses.
+    def coasted(truck: bool, **kw) -> list:
+        frames = []
+        for k in range(50):
+            rows = [_walk((-4.0, 8.0), (1.0, 0.0), k)] if k < 20 else []
+            if truck:  # box x -2..2, y 3.5..7.5: azimuths 60-120 deg, 3.5 m away
+                rows.append((0.0, 5.5, 2.5, CLASS_VEHICLE, 4.0))
+            frames.append(rows)
+        out = _run(Tracker(TrackerConfig(**kw)), frames)
+        return [next(t for t in rev if t.object_class == 'worker') for rev in out[20:45]]
+
+    behind, in_view = coasted(True), coasted(False)
+    assert all(t.occluded for t in behind + in_view)
+    assert behind[-1].x > -2.0 + 1.0
+    assert in_view[-1].x < -2.0 + 0.5
+    assert in_view[-1].speed_mps == 0.0 and behind[-1].speed_mps > 0.3
+    assert coasted(False, coast_shadow_test=False)[-1].x > -2.0 + 1.0
+
+
+def test_a_worker_below_the_lowest_laser_of_a_high_scanner_walks_on() -> None:
+    # A scanner 3 m up (on a machine's cab): a worker walking towards it drops out of the
+    # lowest laser (-15 deg) about 5 m away, nothing in front of him. He is out of sight, not
+    # stopped: his track walks on.
+    pose = np.eye(4)
+    pose[2, 3] = 3.0
+
+    def coasted(**kw) -> list:
+        tracker = Tracker(TrackerConfig(**kw))
+        out = []
+        for k in range(75):
+            x = 10.0 - 0.1 * k
+            c = candidates([(x, 0.0)] if x >= 5.0 else [])
+            for f in ('z', 'min_z', 'max_z', 'ground_z'):
+                c[f] -= 3.0  # sensor frame: the ground 3 m below
+            out.append(tracker.update(c, stamp(k), pose))
+        return [rev[0] for rev in out[51:75]]
+
+    seen = coasted()
+    assert all(t.occluded for t in seen)
+    assert seen[-1].x < 5.0 - 1.0
+    assert coasted(coast_blind_elevation_deg=-90.0)[-1].x > 5.0 - 0.5
+
+
 @pytest.mark.parametrize('klass', [CLASS_STATIC, CLASS_VEHICLE])
 def test_a_coasting_worker_track_does_not_jump_onto_scenery(klass) -> None:
     # A worker walks behind a truck; 1 s later a fragment of the truck's corner (labelled
