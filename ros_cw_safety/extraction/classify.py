@@ -67,8 +67,6 @@ _CLEAR_MARGIN_M = 0.45
 # the line of sight it is not one person (shoulders and arms, 0.6 m).
 _BELOW_GROUND_M = 0.15
 _WIDER_THAN_PERSON_M = 0.7
-# Two people side by side (passing each other) are no wider than this.
-_PAIR_MAX_FOOTPRINT_M = 1.2
 
 
 def candidates(xyz: np.ndarray, above_ground: np.ndarray, height: np.ndarray,
@@ -402,15 +400,8 @@ def classify(cands: np.ndarray, extras: dict[str, np.ndarray], cfg: ClassifyConf
     # Reaching below the ground round it and wider than a person: the bucket or the arm in the
     # pit (a person in a pit shows from his head down to the rim, no wider than himself).
     in_pit_wide = (bottom < -_BELOW_GROUND_M) & (extras['width_m'] >= _WIDER_THAN_PERSON_M)
-    # Two people passing each other close are one candidate for a few revolutions, wider
-    # than one: still workers when a person's height, on several rings and seen down to
-    # their shins (a strip of a truck's side that wide is low or on one ring, the arm taller,
-    # the bucket hangs).
-    pair = ((long_side <= _PAIR_MAX_FOOTPRINT_M) & (h >= cfg.confident_height_m)
-            & (h <= _HEAD_MAX_TOP_M) & (extras['rings'] >= 3)
-            & (bottom <= _LEGS_LO_M))
     worker = (high_enough & grounded & (h <= cfg.worker_max_height_m)
-              & ((long_side <= cfg.worker_max_footprint_m) | pair) & (wide | head)
+              & (long_side <= cfg.worker_max_footprint_m) & (wide | head)
               & (cands['volume_m3'] <= cfg.worker_max_volume_m3)
               & bottom_ok & head_ok & rings_ok & dense & ~floating & ~in_pit_wide)
     vehicle = (long_side >= cfg.vehicle_min_length_m) & (h >= cfg.vehicle_min_height_m)
