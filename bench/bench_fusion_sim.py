@@ -116,9 +116,9 @@ def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
                 tracks.append(TrackObs(tid, lx + rng.normal(0, track_sigma_m),
                                        ly + rng.normal(0, track_sigma_m), 'worker'))
                 who[tid] = oid
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         res = fusion.update(tracks, stamp, antenna)
-        secs += time.perf_counter() - t0
+        secs += time.thread_time() - t0
         truth = {oid: (wid, b) for oid, wid, b, *_ in workers}
         for tid, oid in who.items():
             ident = res.tracks[tid]
@@ -134,7 +134,7 @@ def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
             'untagged_named_s': t.untagged_labelled_s,
             'wrong_s': {f'{w}->{c}': round(v, 1) for (w, c), v in t.wrong_s.items()},
             'never': t.never_correct(),
-            'update_ms': 1e3 * secs / max(1, len(data['revs']))}
+            'update_ms': 1e3 * secs / max(1, len(data['revs']))}  # thread CPU: load-proof
 
 
 def _parse(default: object, text: str) -> object:

@@ -55,3 +55,32 @@ def test_the_shared_not_tracked_baseline_sums_to_the_fit_of_the_whole_window() -
     w, free = f.free_baseline(t, rss, tx)
     assert free.shape == t.shape and np.all(free >= 0.0)
     assert math.isclose(float(free.sum()), f._fit_free(rss - tx, w, t), rel_tol=1e-9)
+
+
+def _across(t: float) -> tuple[float, float]:
+    """Walks across the view 8 m in front of the antenna, 12 m each way at 1 m/s."""
+    ph = t % 24.0
+    return 8.0, -6.0 + (ph if ph < 12.0 else 24.0 - ph)
+
+
+def _mirrored(t: float) -> tuple[float, float]:
+    """Behind the machine, half a lap out of step: always at _across's distance."""
+    ph = (t + 12.0) % 24.0
+    return -8.0, -6.0 + (ph if ph < 12.0 else 24.0 - ph)
+
+
+@pytest.mark.parametrize('seed', [1, 2, 4])
+def test_an_unseen_worker_at_a_tracked_walkers_distance_leaves_the_walker_unnamed(
+        seed: int) -> None:
+    # Out of the LiDAR's view, w2 keeps the same distance to the antenna as w1, who walks
+    # across the view: the two beacons' series fit w1's track alike (each walker's facing
+    # differs, so by noise one fits better). 'Not tracked' must keep an unseen worker with
+    # the track's distance series as an explanation wherever he is, not only right behind
+    # the track (a prior that grew with the walker's sweep across the view named w2 on all
+    # three of these seeds).
+    people = [syn.Person('w1', _across, 1),
+              syn.Person('w2', _mirrored, 2, visible=lambda t: False)]
+    tr = syn.run(syn.Scenario(people, 60.0), FusionConfig(), seed=seed)
+    wrong = [(t, tid, wid) for t, lab in zip(tr.t_s, tr.labels, strict=True)
+             for tid, (_, wid) in lab.items() if wid and wid != tr.truth[tid]]
+    assert not wrong, f'wrong names (t, track, worker): {wrong[:3]}'
