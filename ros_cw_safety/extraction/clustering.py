@@ -446,13 +446,14 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     owner = lab[sel]
     w = ri.width
     flat = _padded_index(ri)  # one ring up from the top ring: -1
-    row = ri.pixel[g] // w
-    col = ri.pixel[g] % w
+    pix = ri.pixel[g]
+    col = ri.col[g]
     rg = ri.range_xy_m[g]
     a_list, b_list = [], []
-    for dr, dc in ((0, 1), (0, 2), (1, 0)):
-        nb = flat[(row + dr) * w + (col + dc) % w]
-        j = local[nb]  # -1 where no point or not in a big cluster (local[-1] = -1)
+    # The pixels one and two columns on along the ring (wrapping round the revolution: less
+    # one row's width past the last column) and one ring up.
+    for nbp in (pix + 1 - w * (col >= w - 1), pix + 2 - w * (col >= w - 2), pix + w):
+        j = local[flat[nbp]]  # -1 where no point or not in a big cluster (local[-1] = -1)
         m = np.flatnonzero(j >= 0)
         m = m[owner[j[m]] == owner[m]]
         a_list.append(m)
@@ -462,16 +463,16 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     nseg, seg = components(g.size, a[~step], b[~step])
     # Per piece: extent, points, height above ground.
     cnt = np.bincount(seg, minlength=nseg)
-    # Per piece as contiguous float64 columns: ufunc.at takes its fast path only on
-    # contiguous operands of one dtype (strided float32 columns into strided float64 ones
-    # were 0.2 ms per revolution).
-    mins = np.full((3, nseg), np.inf)
-    maxs = np.full((3, nseg), -np.inf)
-    for i, v in enumerate((np.take(xyz[:, 0], g), np.take(xyz[:, 1], g), above_ground[g])):
-        v = v.astype(np.float64)
-        np.minimum.at(mins[i], seg, v)
-        np.maximum.at(maxs[i], seg, v)
-    mins, maxs = mins.T, maxs.T
+    # The points by piece (one radix sort of the piece ids; every piece has a point), each
+    # piece's extremes by one reduction along contiguous rows (a minimum is the same in any
+    # order; only comparisons and differences of them follow, so the sign of a zero cannot
+    # matter), widened to float64 after.
+    by_piece = np.argsort(seg.astype(np.uint16) if nseg <= 1 << 16 else seg, kind='stable')
+    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+    vals = np.stack([np.take(xyz[:, 0], g), np.take(xyz[:, 1], g), above_ground[g]])
+    vals = np.take(vals, by_piece, axis=1)
+    mins = np.minimum.reduceat(vals, starts, axis=1).T.astype(np.float64)
+    maxs = np.maximum.reduceat(vals, starts, axis=1).T.astype(np.float64)
     side = np.maximum(maxs[:, 0] - mins[:, 0], maxs[:, 1] - mins[:, 1])
     piece_static = np.bincount(seg, weights=is_static, minlength=nseg) / np.maximum(cnt, 1)
     person = ((cnt >= 5) & (side <= person_side_m) & (mins[:, 2] <= 1.2)
