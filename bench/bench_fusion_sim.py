@@ -17,12 +17,15 @@ untagged person carried a worker's name.
 Usage: python bench/bench_fusion_sim.py [--scenarios fixed_site backhoe_swing crowded]
 [--seeds 0 1] (seed None = the scenario's own). Visibility casting is slow (~0.13 s per
 revolution), so the streams are cached in $TMPDIR/cw_fusion_sim, keyed by the scenario file and the
-simulator's code (``--no-cache`` to recompute).
+simulator's code (``--no-cache`` to recompute). ``--interval-s 0.5``: the same paths with tags
+advertising twice as often, about the paper's two tags per worker (the simulator's shadowing is
+independent per advertisement).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import pickle
 import sys
@@ -46,15 +49,21 @@ from sim_revolutions import cache_key  # noqa: E402
 T0_NS = 1_700_000_000 * 10**9
 
 
-def streams(name: str, seed: int | None, vis_every: int, cache: bool) -> dict:
+def streams(name: str, seed: int | None, vis_every: int, cache: bool,
+            interval_s: float | None = None) -> dict:
     """Per-revolution worker truth + receiver position, and the advertisements."""
     # keyed by the scenario file and the simulator's code too (sim_revolutions.cache_key): a
     # changed simulator or scenario must not serve old streams
     path = (Path(tempfile.gettempdir()) / 'cw_fusion_sim'
-            / f'{cache_key(name, seed)}_{seed}_{vis_every}.pkl')
+            / f'{cache_key(name, seed)}_{seed}_{vis_every}'
+            f'{"" if interval_s is None else f"_iv{interval_s:g}"}.pkl')
     if cache and path.exists():
         return pickle.loads(path.read_bytes())
-    sim = Simulator(load_scenario(name), seed=seed, t0_ns=T0_NS)
+    scn = load_scenario(name)
+    if interval_s is not None:  # what-if: another advertising interval, paths unchanged
+        scn = dataclasses.replace(scn, beacons=dataclasses.replace(scn.beacons,
+                                                                   interval_s=interval_s))
+    sim = Simulator(scn, seed=seed, t0_ns=T0_NS)
     n = sim.n_revolutions()
     revs = []
     visible: dict[str, bool] = {}
@@ -152,6 +161,9 @@ def main() -> int:
     p.add_argument('--seeds', nargs='+', default=['none'],
                    help="simulator seeds ('none': the scenario's own)")
     p.add_argument('--vis-every', type=int, default=5, help='cast visibility every N revs')
+    p.add_argument('--interval-s', type=float, default=None,
+                   help="what-if advertising interval (scenario's own: 1.0 s); 0.5 is about "
+                        "the paper's two tags per worker (independent shadowing per advert)")
     p.add_argument('--coast-s', type=float, default=3.0,
                    help="occlusion hold of the tracks (the tracker's occlusion_hold_s)")
     p.add_argument('--track-sigma-m', type=float, default=0.05)
@@ -166,7 +178,7 @@ def main() -> int:
         accs, seen, precs, ttfcs, flips, named, never, ms = [], [], [], [], 0, 0.0, [], []
         for sd in args.seeds:
             seed = None if sd == 'none' else int(sd)
-            data = streams(name, seed, args.vis_every, not args.no_cache)
+            data = streams(name, seed, args.vis_every, not args.no_cache, args.interval_s)
             r = run(data, cfg, args.coast_s, args.track_sigma_m, seed or 0)
             accs.append(r['accuracy'])
             seen.append(r['accuracy_after_first_seen'])
