@@ -92,9 +92,6 @@ class TrackerConfig:
         'or more disables, m.', min=0.0))
     max_coast_std_m: float = field(default=5.0, metadata=meta(
         'A coasting track whose position std exceeds this is deleted early, m.', min=0.1))
-    coast_velocity_decay_per_s: float = field(default=0.3, metadata=meta(
-        'Fraction of the velocity lost per second while coasting (an occluded worker is more '
-        'likely to stop than to keep walking straight).', min=0.0, max=1.0))
     coast_shadow_test: bool = field(default=True, metadata=meta(
         'A coasting track whose prediction lies in no candidate\'s shadow (nothing seen nearer '
         'in its azimuth) and not below the lowest laser stops there: the worker would be seen '
@@ -112,6 +109,17 @@ class TrackerConfig:
         'sight: the VLP-16\'s lowest laser is at -15 deg, and a top less than 1.5 deg above '
         'it meets one laser at most (crowded: a worker walking towards the machine under the '
         'scanner 3 m up vanishes 5 m from it and walks on), deg.', min=-90.0, max=90.0))
+    coast_velocity_decay_per_s: float = field(default=0.3, metadata=meta(
+        'Fraction of the velocity lost per second while coasting out of sight behind anything '
+        'but scenery (another person, below the lowest laser): people hidden in a group stop '
+        'and turn with it (crowded: 0 gives MOTA 0.892 -> 0.887).', min=0.0, max=1.0))
+    coast_scenery_decay_per_s: float = field(default=0.0, metadata=meta(
+        'The same in the shadow of scenery (a candidate labelled static or vehicle): a worker '
+        'walking behind a parked truck walks on (fixed_site w3, 8 m behind the truck at '
+        '0.9 m/s: with 0.3 his coasted track fell 1 m behind in 3 s). bench_tracker_sim.py, '
+        'pooled MOTA fixed_site seeds 0-4 0.892 -> 0.918 with 0.3 -> 0, 5 -> 3 identity '
+        'switches; backhoe_swing, crowded unchanged; elevator_hall 0.751 -> 0.723 (people '
+        'walking into a lift stop inside it).', min=0.0, max=1.0))
     coast_open_grace_s: float = field(default=0.3, metadata=meta(
         'A coasting track keeps its velocity this long whatever the shadows: the extraction '
         'misses a worker in plain view for a revolution or three, s.', min=0.0, max=10.0))

@@ -261,6 +261,7 @@ class Tracker:
             'standing': np.zeros(n), 'confirmed': np.zeros(n, bool),
             'occluded': np.zeros(n, bool), 'moving': np.zeros(n, bool),
             'sitting': np.zeros(n, bool),
+            'behind_scenery': np.zeros(n, bool),  # coasting in a static/vehicle shadow
             'was_worker': np.zeros(n, bool),  # has been a confirmed worker (re-id done once)
             'reid_ns': np.zeros(n, np.int64),  # stamp of a re-identification on probation
             'reid_undone': np.zeros(n, np.int64),  # id given back in probation (0: none)
@@ -420,8 +421,12 @@ class Tracker:
             self._xs = self._xs @ f.T
             self._ps = f @ self._ps @ f.T + qm * self._qs_ratio
         occluded = self._s['occluded']
-        if occluded.any() and self.config.coast_velocity_decay_per_s > 0.0:
-            keep = (1.0 - self.config.coast_velocity_decay_per_s) ** dt
+        if occluded.any():
+            # Behind scenery a worker walks on; hidden among people he stops and turns with
+            # them (the shadow test stops a prediction that leaves every shadow).
+            d = np.where(self._s['behind_scenery'], self.config.coast_scenery_decay_per_s,
+                         self.config.coast_velocity_decay_per_s)[occluded]
+            keep = ((1.0 - d) ** dt)[:, None]
             self._x[occluded, 2:] *= keep
             if status:
                 self._xs[occluded, 2:] *= keep
@@ -437,10 +442,6 @@ class Tracker:
         c = self.config
         st = self._s
         occ = np.flatnonzero(st['occluded'])
-        unseen_s = (self._last_ns - st['last_seen_ns'][occ]) * 1e-9
-        occ = occ[unseen_s > c.coast_open_grace_s + 1e-6]
-        if not len(occ):
-            return
         # Each track in the sensor frame at the stamp: its top against the lowest laser.
         top = np.empty((len(occ), 3))
         top[:, :2] = self._x[occ, :2]
@@ -448,6 +449,7 @@ class Tracker:
         top = (top - stamp_pose[:3, 3]) @ stamp_pose[:3, :3]
         rng = np.hypot(top[:, 0], top[:, 1])
         shadowed = top[:, 2] < rng * math.tan(math.radians(c.coast_blind_elevation_deg))
+        st['behind_scenery'][occ] = False
         if len(dets) and not shadowed.all():
             # Each candidate's azimuth span (its box corners, sensor frame) and nearest range;
             # a candidate seen at another scan time is turned by the sensor's yaw since.
@@ -466,7 +468,11 @@ class Tracker:
             hides = (lo <= margin) & (hi >= -margin) & (hi - lo < math.pi)
             hides &= near[None, :] < (rng - c.coast_shadow_depth_m)[:, None]
             shadowed |= hides.any(axis=1)
-        stop = occ[~shadowed]
+            scenery = ((dets['object_class'] == CLASS_STATIC)
+                       | (dets['object_class'] == CLASS_VEHICLE))
+            st['behind_scenery'][occ] = (hides & scenery[None, :]).any(axis=1)
+        unseen_s = (self._last_ns - st['last_seen_ns'][occ]) * 1e-9
+        stop = occ[~shadowed & (unseen_s > c.coast_open_grace_s + 1e-6)]
         if len(stop):
             self.counters.coasts_stopped += int(
                 np.count_nonzero(self._x[stop, 2:].any(axis=1)))

@@ -130,22 +130,26 @@ def test_a_coasting_track_walks_on_in_a_shadow_and_stops_in_view() -> None:
     # path) his track walks on; with nothing nearer in his azimuth he would be seen where the
     # walk leads, so he stopped out of sight (crouched, a pit) and the track stops after the
     # grace (0.3 s) for the extraction's own misses.
-    def coasted(truck: bool, **kw) -> list:
+    def coasted(occluder: int | None, **kw) -> list:
         frames = []
         for k in range(50):
             rows = [_walk((-4.0, 8.0), (1.0, 0.0), k)] if k < 20 else []
-            if truck:  # box x -2..2, y 3.5..7.5: azimuths 60-120 deg, 3.5 m away
-                rows.append((0.0, 5.5, 2.5, CLASS_VEHICLE, 4.0))
+            if occluder is not None:  # box x -2..2, y 3.5..7.5: azimuths 60-120 deg, 3.5 m
+                rows.append((0.0, 5.5, 2.5, occluder, 4.0))
             frames.append(rows)
         out = _run(Tracker(TrackerConfig(**kw)), frames)
         return [next(t for t in rev if t.object_class == 'worker') for rev in out[20:45]]
 
-    behind, in_view = coasted(True), coasted(False)
+    behind, in_view = coasted(CLASS_VEHICLE), coasted(None)
     assert all(t.occluded for t in behind + in_view)
-    assert behind[-1].x > -2.0 + 1.0
+    assert behind[-1].x > -2.0 + 2.0
     assert in_view[-1].x < -2.0 + 0.5
-    assert in_view[-1].speed_mps == 0.0 and behind[-1].speed_mps > 0.3
-    assert coasted(False, coast_shadow_test=False)[-1].x > -2.0 + 1.0
+    assert in_view[-1].speed_mps == 0.0
+    assert coasted(None, coast_shadow_test=False)[-1].x > -2.0 + 1.0
+    # Behind a truck he walks on at his speed; behind something else (other people) the
+    # coasted velocity decays (coast_velocity_decay_per_s).
+    assert behind[-1].speed_mps > 0.9
+    assert 0.2 < coasted(CLASS_OTHER)[-1].speed_mps < 0.6
 
 
 def test_a_worker_below_the_lowest_laser_of_a_high_scanner_walks_on() -> None:
