@@ -28,6 +28,21 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+def refuse_unknown_parameters(node: Node) -> None:
+    """
+    A ConfigError naming each parameter given to the node (params file, ``-p``) it never declared.
+
+    rclpy ignores such a value silently, so a misspelt or misplaced parameter (``tracker.x``
+    for ``tracker.tracker.x``) would leave the default in force without a word.
+    """
+    given = getattr(node, '_parameter_overrides', None) or {}
+    unknown = sorted(n for n in given
+                     if not node.has_parameter(n) and not n.startswith('qos_overrides.'))
+    if unknown:
+        raise ConfigError(f'unknown parameter(s) for node {node.get_name()!r}: '
+                          f'{", ".join(unknown)} (docs/parameters.md lists the declared ones)')
+
+
 def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) -> int:
     """Run one node until shutdown; returns the process exit code."""
     rclpy.init(args=args)
@@ -37,6 +52,7 @@ def run_node(factory: Callable[..., Node], args: Sequence[str] | None = None) ->
     try:
         try:
             node = factory()
+            refuse_unknown_parameters(node)
         except ConfigError as err:
             print(f'[ERROR] invalid configuration: {err}', file=sys.stderr, flush=True)
             return EXIT_CONFIG_ERROR

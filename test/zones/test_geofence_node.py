@@ -203,3 +203,13 @@ def test_invalid_zones_file_stops_the_node_with_a_clear_message(
     assert node.wait_exit(20.0) == 2
     out = node.output()
     assert "invalid configuration" in out and "zone 'z': invalid polygon" in out
+
+
+def test_a_parameter_the_node_does_not_declare_stops_it_with_a_clear_message(
+        tmp_path, ros_env, processes) -> None:
+    # 'hysteresis_m' belongs in the 'alert' section: at top level rclpy would ignore it.
+    node = _start(tmp_path, ros_env, processes, hysteresis_m=0.5)
+    assert node.wait_exit(20.0) == 2
+    out = node.output()
+    assert "invalid configuration" in out and "unknown parameter(s)" in out
+    assert 'hysteresis_m' in out
