@@ -72,4 +72,7 @@ workers:
       - {x: 11.0, y: 6.5, speed_mps: 1.3}
       - {x: 11.5, y: 1.5, speed_mps: 1.0}   # enters the motion area near the truck
       - {wait_s: 4.0}
+      # back round the counterweight (inside the motion area, behind the upper structure),
+      # not through the machine: the undercarriage and deck fill 1.5-2 m round the swing centre
+      - {x: 10.6, y: 5.9, speed_mps: 1.3}
       - {x: 2.0, y: 6.0, speed_mps: 1.3}

@@ -41,12 +41,6 @@ def test_ground_precision_and_recall_exceed_095_on_a_sloped_site_with_a_pit() ->
     assert s.ground_precision() >= 0.95 and s.ground_recall() >= 0.95, s.summary()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'short of target: recall 0.967, precision 0.983 (a cone; ground 0.997/0.990): w4 merged '
-    'with the machine under the deck overhang (rev 400), and at rev 320 (11.6 m, 17 points) '
-    'cut from the truck by split_people: a piece must have no laser under it passing it, and '
-    'the arm hides his legs (letting a piece seen through a gap pass made 24 bucket pieces '
-    'workers on fixed_site)'))
 def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     s = evaluate(sloped('fixed_site', 0.08, 0.04), SPREAD, cfg=scenario_config('fixed_site'),
                  score_from=LEARN)
@@ -55,12 +49,6 @@ def test_workers_on_a_sloped_site_are_found_and_cones_become_static() -> None:
     assert s.ground_precision() >= 0.95 and s.ground_recall() >= 0.95, s.summary()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    'short of target: recall 0.967 (precision 0.984, 1 machine part): w4 passes under the deck '
-    'overhang, which is nearer the sensor than he is: his legs touch the tracks (within 0.25 m '
-    'in range, no step to cut at), merged with the machine (rev 400); w2 walking down into the '
-    'pit (rev 260, 21 points): his top 0.12 m above the rim on two rings, the same as the '
-    "pit edge's and the arm's pieces there"))
 def test_standing_workers_within_15_m_have_recall_and_precision_098_on_the_fixed_site(
         fixed_site) -> None:
     s = fixed_site
