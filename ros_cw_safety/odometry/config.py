@@ -18,10 +18,11 @@ class OdometryConfig:
         'Points nearer than this (the machine itself) are not registered, m.', min=0.0))
     deskew: bool = field(default=True, metadata=meta(
         'Motion-compensate each revolution with the per-point time field.'))
-    voxel_size_m: float = field(default=0.75, metadata=meta(
-        'Local map voxel size (KISS-ICP mapping.voxel_size), m. 0.75 measured best on the '
-        'simulated sites (bench/bench_odometry_sim.py: 1.0 lags a 360 deg swing by 1.5 deg, '
-        '0.5 costs ~4x the time and drifts more in travel).', min=0.05))
+    voxel_size_m: float = field(default=0.6, metadata=meta(
+        'Local map voxel size (KISS-ICP mapping.voxel_size), m. 0.6 measured best on the '
+        'simulated sites (bench/bench_odometry_sim.py: over backhoe_swing\'s 760 deg of dig '
+        'cycles the yaw error ends within 0.6 deg, 0.9-1.5 deg with 0.75; 1.0 lags a 360 deg '
+        'swing by 1.5 deg; 0.5 costs 1.5-2x the time of 0.75).', min=0.05))
     max_points_per_voxel: int = field(default=20, metadata=meta(
         'Points kept per map voxel (KISS-ICP: 20). With the ground constraint, 20 follows '
         'swings best (bench_odometry_sim.py backhoe_swing: p95 yaw error 0.60 deg, 1.6 deg '

@@ -155,7 +155,9 @@ def test_the_motion_model_is_a_twist_per_second() -> None:
     assert short == pytest.approx(long, abs=1e-9)
     assert velocity_motion(short, 0.3) == pytest.approx(relative(at(0.9), at(1.2)), abs=1e-9)
     site = SyntheticSite(drive_pose(1.0))
-    odo = LidarOdometry(OdometryConfig(max_num_threads=1))
+    # The motion model, not the map: a fixed 0.75 m voxel, whose registration of this synthetic
+    # drive converges to within 0.075 m of a correct prediction (a one-revolution one: 0.1 m).
+    odo = LidarOdometry(OdometryConfig(max_num_threads=1, voxel_size_m=0.75))
     ref = site.sensor_pose(0.0)
     for k in [*range(8), 9, 10, 12, 13]:
         t0 = k * REVOLUTION_S
