@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 from ros_cw_safety.sim.scenario import load_scenario, scenario_names
-from ros_cw_safety.sim.scene import Scene
+from ros_cw_safety.sim.scene import Scene, person_body
 
 PERSON_RADIUS_M = 0.2  # half a person's width in plan: closer than this to a box is inside it
 SOLID = ('machine', 'truck', 'box')  # a person stands next to these, never in them
@@ -47,9 +47,5 @@ def test_the_check_finds_a_worker_walking_through_the_machine():
     scene = Scene(scn)
     m = scene.machine.state_and_bodies(0.0)[0]
     # A body placed by hand on the swing centre stands in the machine.
-    scene.extra = []
-    from ros_cw_safety.sim.scene import person_body
-    scene.extra.append(person_body('intruder', m.x, m.y, 0.0, 0.0, 'standing', 1.75, 0.0,
-                                   '', False))
-    scene.extra[0].cls = 'worker'
+    scene.extra = [person_body('intruder', m.x, m.y, 0.0, 0.0, 'standing', 1.75)]
     assert any('intruder in machine' in s for s in _overlaps(scene, 0.0))
