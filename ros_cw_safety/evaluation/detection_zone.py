@@ -25,16 +25,24 @@ the mean number of simulated points on the body is kept too (``points``), and ea
 gets a ``status``:
 
 - ``detected``: found in at least ``required_rate`` of the revolutions;
-- ``blind``: fewer than ``UNSEEN_POINTS`` points on the body even with every static object
-  removed: no laser reaches it past the machine itself (cab roof, upper structure, boom) or
-  it lies below the lowest laser near a high mount. This is the machine's own shadow, which
-  the ISO 16001-style target leaves out;
-- ``occluded``: out of sight in the scene, in sight without its static objects: a truck,
-  cabin or stack hides it (the site's shadow, not the system's);
 - ``partial`` / ``missed``: in sight, found in some / none of the revolutions: a software
   miss (the extraction did not take the body for a worker). ``found_as`` tells what the
   extraction made of it (the most frequent non-worker candidate class within
-  ``match_radius_m``, ``none`` when no candidate was there).
+  ``match_radius_m``, ``none`` when no candidate was there);
+- ``occluded``: out of sight in the scene, in sight once the site's static objects and its
+  terrain (the pit) are taken away: a truck, cabin or stack hides it, or it stands in the pit
+  below the ground line (the site's shadow, not the system's);
+- ``blind``: out of sight even then: the machine itself (cab roof, upper structure, boom, arm)
+  hides it, or it lies below the lowest laser near a high mount. This is the machine's own
+  shadow, which the ISO 16001-style target leaves out.
+
+"In sight" is geometric, by the lasers that reach the body: the body is rendered alone on
+level ground from the same sensor pose (the ISO 16001 test area: the test body standing on
+the test surface, nothing between it and the sensor; ``open_points``); it is in sight when at
+least ``UNSEEN_POINTS`` points and at least ``SIGHT_SHARE`` of those open-field points land on
+it (``visible_share``). ISO 16001 tests on an empty, level test area, so what hides the body
+there is the machine alone; a body more than half hidden is not counted either way, and
+``visible_share`` is kept so that the map can be recounted with another share.
 
 :func:`summary` turns that into the share detected within a target radius, outside the
 machine's own shadow, and the list of software misses.
@@ -53,6 +61,7 @@ from ros_cw_safety.errors import CwSafetyError
 
 BODIES = {'standing': ('standing', 1.75), 'crouching': ('crouching', 1.75)}
 UNSEEN_POINTS = 5  # fewer simulated points on the body than this: out of the sensor's sight
+SIGHT_SHARE = 0.5  # in sight: at least this share of the points the body gets in the open
 DETECTED, PARTIAL, MISSED = 'detected', 'partial', 'missed'
 BLIND, OCCLUDED = 'blind', 'occluded'  # out of sight: the machine's own shadow / a site object's
 TARGET_M = {'standing': 15.0, 'crouching': 10.0}  # issue 8: ISO 16001-style target radii
@@ -170,6 +179,33 @@ def _points_on_bodies(sim: Any, positions: Mapping[Any, tuple[float, float]], po
     return out
 
 
+def _in_sight(points: float, open_points: float) -> bool:
+    """Enough of the body's lasers land on it (see the module docstring)."""
+    return points >= UNSEEN_POINTS and points >= SIGHT_SHARE * open_points
+
+
+def _without_scenery(scn: Any, simulator: type, machine: bool) -> Any:
+    """
+    A simulator of ``scn`` with no static objects, ropes or pit (level ground).
+
+    ``machine=False`` also leaves the machine's bodies (and the doors) out of every scene
+    state, keeping the sensor pose it gives a scanner on the machine: the body alone in the
+    open field, as on the ISO 16001 test area.
+    """
+    sim = simulator(dataclasses.replace(scn, statics=(), ropes=(), pit=None))
+    if not machine:
+        scene = sim.scene
+        state = scene.state
+
+        def bodies_only(t: float) -> Any:
+            st = state(t)
+            st.bodies = [b for b in st.bodies if any(b is e for e in scene.extra)]
+            return st
+
+        scene.state = bodies_only
+    return sim
+
+
 def _full_radius(rings: np.ndarray, status: np.ndarray,
                  leave_out: tuple[str, ...]) -> float | None:
     """Largest ring up to which every testable grid point not in ``leave_out`` is detected."""
@@ -199,6 +235,7 @@ def summary(result: Mapping[str, Any], targets_m: Mapping[str, float] = TARGET_M
         counts = dict.fromkeys((DETECTED, PARTIAL, MISSED, BLIND, OCCLUDED), 0)
         misses = []
         status = body.get('status') or []  # older results: no status, nothing counted
+        vis = body.get('visible_share')
         for ri, r in enumerate(body['rings_m']):
             if r > target or ri >= len(status):
                 continue
@@ -209,7 +246,8 @@ def summary(result: Mapping[str, Any], targets_m: Mapping[str, float] = TARGET_M
                 if st in (PARTIAL, MISSED):
                     misses.append({'ring_m': r, 'bearing_deg': round(math.degrees(
                         body['bearings_rad'][k]), 1), 'points': body['points'][ri][k],
-                        'rate': body['rate'][ri][k], 'found_as': body['found_as'][ri][k]})
+                        'rate': body['rate'][ri][k], 'found_as': body['found_as'][ri][k],
+                        'visible_share': vis[ri][k] if vis else None})
         outside = counts[DETECTED] + counts[PARTIAL] + counts[MISSED] + counts[OCCLUDED]
         in_sight = outside - counts[OCCLUDED]
         out[name] = {
@@ -253,7 +291,9 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     Returns ``{'scenario', 'centre', 'forward_yaw_rad', 'required_rate', 'revolutions',
     'bodies': {name: {'rings_m', 'bearings_rad', 'rate' (rings x bearings, NaN = not
     testable), 'points' (mean simulated points on the body per revolution), 'status' and
-    'found_as' (rings x bearings, see the module docstring; None = not testable), 'height_m',
+    'found_as' (rings x bearings, see the module docstring; None = not testable),
+    'open_points' and 'visible_share' (the points the body gets alone on level ground, and the
+    share of those it gets in the scene; None where detected or not testable), 'height_m',
     'full_detection_radius_m', 'full_detection_radius_outside_shadow_m',
     'full_detection_radius_in_sight_m'}}}``; ``extraction_parameters`` (nested per section)
     override the scenario's own; ``warmup`` revolutions of the empty scene before the test
@@ -304,7 +344,9 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
     out: dict[str, Any] = {'scenario': scenario, 'centre': list(centre),
                            'forward_yaw_rad': forward, 'required_rate': required_rate,
                            'revolutions': revolutions, 'bodies': {}}
-    bare = None  # the scene without its static objects: tells blind from occluded
+    # The scene without its static objects and pit, with and without the machine: what hides
+    # a body out of sight (see the module docstring).
+    open_sim = flat = None
     for name, (posture, height) in bodies.items():
         shape = (len(rings), len(bearings))
         rate = np.full(shape, np.nan)
@@ -356,21 +398,32 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                         found_as[ri, k] = max(set(other[k]), key=other[k].count)
         sim.clear_test_bodies()
         status = np.full(shape, None, dtype=object)
-        unseen: dict[tuple[int, int], tuple[float, float]] = {}
-        for (ri, k), xy in positions.items():
-            if rate[ri, k] >= required_rate:
-                status[ri, k] = DETECTED
-            elif seen[ri, k] < UNSEEN_POINTS:
-                unseen[ri, k] = xy
-            else:
-                status[ri, k] = PARTIAL if rate[ri, k] > 0 else MISSED
-        if unseen:
-            if bare is None:
-                bare = Simulator(dataclasses.replace(scn, statics=(), ropes=()))
-            bare_pts = _points_on_bodies(bare, unseen, posture, height, sensor_xy, n0,
-                                         min(revolutions, 3))
-            for key, pts in bare_pts.items():
-                status[key] = OCCLUDED if pts >= UNSEEN_POINTS else BLIND
+        share = np.full(shape, np.nan)
+        open_pts = np.full(shape, np.nan)
+        pending = {key: xy for key, xy in positions.items() if rate[key] < required_rate}
+        for key in positions:
+            if key not in pending:
+                status[key] = DETECTED
+        if pending:
+            if open_sim is None:
+                open_sim = _without_scenery(scn, Simulator, machine=False)
+            n_open = min(revolutions, 3)
+            for key, pts in _points_on_bodies(open_sim, pending, posture, height, sensor_xy,
+                                              n0, n_open).items():
+                open_pts[key] = pts
+                share[key] = seen[key] / pts if pts > 0 else 0.0
+            hidden = {key: xy for key, xy in pending.items()
+                      if not _in_sight(seen[key], open_pts[key])}
+            for key in pending:
+                if key not in hidden:
+                    status[key] = PARTIAL if rate[key] > 0 else MISSED
+            if hidden:
+                if flat is None:
+                    flat = _without_scenery(scn, Simulator, machine=True)
+                flat_pts = _points_on_bodies(flat, hidden, posture, height, sensor_xy, n0,
+                                             n_open)
+                for key, pts in flat_pts.items():
+                    status[key] = OCCLUDED if _in_sight(pts, open_pts[key]) else BLIND
         full = None
         for ri, r in enumerate(rings):
             row = rate[ri][np.isfinite(rate[ri])]
@@ -384,6 +437,10 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
             'points': [[None if not math.isfinite(v) else round(float(v), 1) for v in row]
                        for row in seen],
             'status': status.tolist(),
+            'open_points': [[None if not math.isfinite(v) else round(float(v), 1) for v in row]
+                            for row in open_pts],
+            'visible_share': [[None if not math.isfinite(v) else round(float(v), 2) for v in row]
+                              for row in share],
             'found_as': [[f if s not in (None, DETECTED) else None
                           for f, s in zip(frow, srow, strict=True)]
                          for frow, srow in zip(found_as.tolist(), status.tolist(), strict=True)],

@@ -227,7 +227,8 @@ class TrackerNode(Node):
                       nan_dropped=c.nan_dropped, resets_backwards=c.resets_backwards,
                       spikes_rejected=c.spikes_rejected, tracks_born=c.tracks_born,
                       tracks_deleted=c.tracks_deleted, reidentified=c.reidentified,
-                      reid_undone=c.reid_undone, pending=len(self._pending))
+                      reid_undone=c.reid_undone, coasts_stopped=c.coasts_stopped,
+                      pending=len(self._pending))
         stale = self.cfg.stale_input_s
         if self._last_candidates is None or now - self._last_candidates > stale:
             return ERROR, f'no candidates for {stale} s', values

@@ -121,3 +121,36 @@ def test_the_warm_up_outlasts_the_static_map_and_ends_at_the_starting_machine_po
         scn.machine, schedule=(MachinePhase(10.0, 'travel', (2.0, 0.0)),)))
     assert dz.warmup_revolutions(travel, 0.1, static_after_s=5.0) == 3
     assert dz.warmup_revolutions(dataclasses.replace(scn, machine=None), 0.1, 5.0) == 3
+
+
+def test_a_body_below_the_pit_rim_is_the_sites_shadow_not_the_machines() -> None:
+    # fixed_site, 4 m from the swing centre at 345°: the pit (1.4 m deep). A crouching body
+    # there is wholly below the ground line (no points), in plain sight on level ground: the
+    # terrain hides it, not the machine.
+    result = dz.detection_zone('fixed_site', rings_m=(4.0,), step_deg=345.0, revolutions=3,
+                               warmup=3, bodies={'crouching': ('crouching', 1.75)})
+    body = result['bodies']['crouching']
+    assert [round(math.degrees(b)) for b in body['bearings_rad']] == [0, 345]
+    assert body['status'][0][0] is None  # straight ahead: the arm and bucket, not testable
+    assert body['points'][0][1] < dz.UNSEEN_POINTS
+    assert body['open_points'][0][1] >= 4 * dz.UNSEEN_POINTS
+    assert body['status'][0][1] == dz.OCCLUDED
+
+
+def test_a_body_mostly_hidden_by_the_arm_is_out_of_sight_and_one_in_view_is_in_sight() -> None:
+    # fixed_site, 5 m from the swing centre: at 45° the arm and bucket (dig pose) stand between
+    # the scanner and the body; some lasers pass under them and land on its legs (more than
+    # UNSEEN_POINTS), less than half of what lands on it in the open. At 270° (towards the
+    # scanner) nothing is in the way.
+    result = dz.detection_zone('fixed_site', rings_m=(5.0,), step_deg=45.0, revolutions=3,
+                               warmup=3, bodies={'standing': ('standing', 1.75)})
+    body = result['bodies']['standing']
+    bearings = [round(math.degrees(b)) for b in body['bearings_rad']]
+    at = {b: k for k, b in enumerate(bearings)}
+    k = at[45]
+    assert body['points'][0][k] >= dz.UNSEEN_POINTS
+    assert body['visible_share'][0][k] < dz.SIGHT_SHARE
+    assert body['status'][0][k] == dz.BLIND
+    k = at[270]
+    assert body['status'][0][k] == dz.DETECTED
+    assert body['visible_share'][0][k] is None  # only computed where not detected

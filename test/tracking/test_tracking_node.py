@@ -107,7 +107,12 @@ def test_tracker_node_tracks_a_worker_in_odom_while_the_scanner_swings(
                     return st
         return None
 
-    wait_until(exact_lookups_reported, 10.0, 'tracker health counting exact odometry matches')
+    health = wait_until(exact_lookups_reported, 10.0,
+                        'tracker health counting exact odometry matches')
+    # The lifecycle counters are on /diagnostics too (a worker seen every revolution: no coast
+    # was stopped in view).
+    assert {'tracks_born', 'reidentified', 'coasts_stopped'} <= set(values_dict(health))
+    assert int(values_dict(health)['coasts_stopped']) == 0
 
 
 def test_missing_odometry_is_degraded_on_diagnostics_and_tracking_falls_back(
