@@ -32,6 +32,7 @@ scanner's tilt on a machine is a few degrees, so cos(tilt) ~ 1 in the cell geome
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -227,6 +228,42 @@ def _cell_planes(cell: np.ndarray, x: np.ndarray, y: np.ndarray, h: np.ndarray, 
     return cnt, mx, my, mz, a, b, rms
 
 
+def _least_spread_normal(s: np.ndarray) -> np.ndarray | None:
+    """
+    Unit eigenvector of the smallest eigenvalue of a symmetric 3 x 3 scatter matrix.
+
+    In closed form (eigenvalues by the trigonometric method, the vector as the longest cross
+    product of two rows of s - lambda I): np.linalg.eigh on a 3 x 3 costs 10-70 us a call in
+    the pipeline (LAPACK's code cold), this a few. It agrees with eigh to ~1e-15; None when
+    the two smallest eigenvalues are closer than 1e-6 of the largest (acos near +-1 keeps
+    only half the digits, so a smaller gap is not resolved; the caller falls back to eigh).
+    """
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = s.tolist()
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22
+                   + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
+    if not p > 0.0:
+        return None
+    det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) \
+        + a02 * (a01 * a12 - b11 * a02)
+    phi = math.acos(min(max(det / (2.0 * p * p * p), -1.0), 1.0)) / 3.0
+    lam1 = q + 2.0 * p * math.cos(phi)
+    lam3 = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    if not (3.0 * q - lam1 - lam3) - lam3 > 1e-6 * abs(lam1):
+        return None
+    r0, r1, r2 = (a00 - lam3, a01, a02), (a01, a11 - lam3, a12), (a02, a12, a22 - lam3)
+    best, best_n2 = None, 0.0
+    for u, v in ((r0, r1), (r0, r2), (r1, r2)):
+        c = (u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0])
+        n2 = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+        if n2 > best_n2:
+            best, best_n2 = c, n2
+    if best is None:
+        return None
+    return np.array(best) / math.sqrt(best_n2)
+
+
 def _eval(cell: np.ndarray, x: np.ndarray, y: np.ndarray, c0: np.ndarray, a: np.ndarray,
           b: np.ndarray) -> np.ndarray:
     """Cell planes h = c0 + a x + b y at points (three gathers)."""
@@ -364,8 +401,11 @@ class GroundEstimator:
             # The mean as np.mean computes it (sum, then a division), without its overhead.
             c = q.sum(axis=1) / inliers
             q -= c[:, None]
-            _, v = np.linalg.eigh(q @ q.T)
-            normal = v[:, 0] * (1.0 if v[2, 0] >= 0 else -1.0)
+            scatter = q @ q.T
+            normal = _least_spread_normal(scatter)
+            if normal is None:
+                normal = np.linalg.eigh(scatter)[1][:, 0]
+            normal = normal * (1.0 if normal[2] >= 0 else -1.0)
             dd = -float(normal @ c)
         if inliers < 10 or normal @ self._prior.normal < np.cos(np.radians(cfg.max_tilt_deg)):
             return None, inliers

@@ -154,6 +154,31 @@ def test_polar_cells_are_the_rings_of_the_edges_at_and_beside_every_edge(edges) 
         assert np.all((cell % grid.sectors >= 0) & (cell % grid.sectors < grid.sectors))
 
 
+def test_the_closed_form_plane_normal_is_the_least_spread_direction() -> None:
+    # The major plane's refit takes the scatter matrix's smallest eigenvector in closed form:
+    # the same direction as LAPACK's (to rounding) on planes of any tilt and noise, and no
+    # answer (the caller falls back to eigh) where the smallest spread is not unique.
+    from ros_cw_safety.extraction.ground import _least_spread_normal
+
+    rng = np.random.default_rng(3)
+    for noise in (0.001, 0.03, 0.3):
+        for _ in range(50):
+            n = rng.normal(size=3)
+            n[2] = abs(n[2]) + 0.5
+            n /= np.linalg.norm(n)
+            pts = rng.uniform(-30.0, 30.0, (400, 3))
+            pts -= np.outer(pts @ n - rng.normal(0.0, noise, 400), n)
+            q = (pts - pts.mean(axis=0)).T
+            s = q @ q.T
+            got = _least_spread_normal(s)
+            want = np.linalg.eigh(s)[1][:, 0]
+            assert got is not None
+            assert abs(np.linalg.norm(got) - 1.0) < 1e-12
+            assert abs(abs(got @ want) - 1.0) < 1e-12
+    assert _least_spread_normal(np.eye(3)) is None  # a ball: every direction
+    assert _least_spread_normal(np.diag([5.0, 1.0, 1.0])) is None  # a rod: any across it
+
+
 def test_a_lone_far_return_changes_nothing_of_the_ground_nearer() -> None:
     # The cell-level work stops a ring beyond the farthest point; one return far off (high up,
     # out of the plane band, in a pixel of its own) makes it run over the whole grid instead.
