@@ -54,7 +54,7 @@ def _hook(lab: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The union-find rounds of :func:`components` from pointers ``lab`` (lab[x] <= x)."""
     while a.size:
         la, lb = lab[a], lab[b]
-        differ = np.flatnonzero(la != lb)
+        differ = (la != lb).nonzero()[0]
         if differ.size == 0:
             break
         # Index arrays, not boolean masks: masked selection is several times slower here.
@@ -79,7 +79,7 @@ def _compress(lab: np.ndarray) -> np.ndarray:
 def _number(lab: np.ndarray) -> tuple[int, np.ndarray]:
     """(K, component of each node) from root pointers, numbered by the roots (lowest nodes)."""
     root = lab == np.arange(lab.shape[0])
-    ids = np.cumsum(root) - 1
+    ids = root.cumsum() - 1
     return int(np.count_nonzero(root)), ids[lab]
 
 
@@ -150,11 +150,11 @@ def _stable_order(keys: np.ndarray) -> np.ndarray:
     keys, 0.45 on a dual-return one's.
     """
     if keys.dtype != np.int32 or keys.shape[0] < _RADIX_MIN_POINTS:
-        return np.argsort(keys, kind='stable')
+        return keys.argsort(kind='stable')
     u = keys.view(np.uint32)
-    low = np.argsort(u.astype(np.uint16), kind='stable')  # the cast keeps the low 16 bits
+    low = u.astype(np.uint16).argsort(kind='stable')  # the cast keeps the low 16 bits
     high = (u[low] >> 16).astype(np.uint16)
-    return low[np.argsort(high, kind='stable')]
+    return low[high.argsort(kind='stable')]
 
 
 def _padded_index(ri: RangeImage) -> np.ndarray:
@@ -171,14 +171,14 @@ def _sorted_positions(needles: np.ndarray, keys: np.ndarray, ar: np.ndarray) -> 
     A stable sort of the two sorted runs is one merge; needles placed first come before equal
     keys, and their merged positions in order, less their own ranks, count the keys before.
     """
-    order = np.argsort(np.concatenate([needles, keys]), kind='stable')
-    return np.flatnonzero(order < needles.shape[0]) - ar
+    order = np.concatenate([needles, keys]).argsort(kind='stable')
+    return (order < needles.shape[0]).nonzero()[0] - ar
 
 
 def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
             cfg: ClusteringConfig) -> Clusters:
     """Region-grow the points ``select`` (N,) bool of a revolution (xyz (N, 3), sensor frame)."""
-    idx = np.flatnonzero(select)
+    idx = select.nonzero()[0]
     if idx.size == 0:
         z = np.zeros(0, dtype=np.int64)
         return Clusters(idx, z, z, z, np.zeros(0, np.int64), 0)
@@ -186,9 +186,9 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     # array is several times slower. (From an (N, 3) view of contiguous columns, xyz = c.T,
     # gathered along them directly.)
     if xyz.T.flags.c_contiguous:
-        cols = np.take(xyz.T, idx, axis=1)
+        cols = xyz.T.take(idx, axis=1)
     else:
-        cols = np.ascontiguousarray(np.take(xyz, idx, axis=0).T)
+        cols = np.ascontiguousarray(xyz.take(idx, axis=0).T)
     keys, org, sy, sz = _grid(cols, cfg.voxel_size_m)
     # The occupied voxels and each point's, by one sort (as np.unique does, less its
     # overhead).
@@ -199,7 +199,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     np.not_equal(sk[1:], sk[:-1], out=first[1:])
     uk = sk[first]
     inverse = np.empty(sk.shape[0], dtype=np.int64)
-    inverse[order] = np.cumsum(first) - 1
+    inverse[order] = first.cumsum() - 1
     nv = uk.shape[0]
     # Edges (lo, hi) with lo < hi (or one voxel twice): the first union-find round needs no
     # gathers.
@@ -208,7 +208,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
     # twelve are 4 columns x dz in (-1, 0, +1), and keys of one column are consecutive in the
     # sorted order, so one position per column finds all three.
     if nv > 1:
-        up = np.flatnonzero(uk[1:] == uk[:-1] + 1)
+        up = (uk[1:] == uk[:-1] + 1).nonzero()[0]
         lo_list.append(up)
         hi_list.append(up + 1)
     pad = np.concatenate([uk, np.full(3, np.iinfo(uk.dtype).max, dtype=uk.dtype)])
@@ -220,7 +220,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
         for j in range(3):
             p = pos + j if j else pos
             # 0 <= key - base <= 2, as one unsigned comparison.
-            hit = np.flatnonzero((pad[p] - base).view(unsigned) <= 2)
+            hit = ((pad[p] - base).view(unsigned) <= 2).nonzero()[0]
             if hit.size:
                 lo_list.append(hit)
                 hi_list.append(p[hit])
@@ -231,7 +231,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
         # The pixel one ring up, for the selected points only (-1, no return: local[-1]).
         up = _padded_index(ri)[ri.pixel[idx] + ri.width]
         up_local = local[up]
-        a = np.flatnonzero(up_local >= 0)
+        a = (up_local >= 0).nonzero()[0]
         if a.size:
             b = up_local[a]
             xa, ya, za = cols[0][a], cols[1][a], cols[2][a]
@@ -239,7 +239,7 @@ def cluster(xyz: np.ndarray, select: np.ndarray, ri: RangeImage,
             gap2 = dxa * dxa + dya * dya + dza * dza
             rng = np.sqrt(xa * xa + ya * ya + za * za)
             lim = cfg.vertical_gap_factor * _RING_SPACING_RAD * rng + cfg.voxel_size_m
-            link = np.flatnonzero(gap2 <= lim * lim)
+            link = (gap2 <= lim * lim).nonzero()[0]
             va, vb = inverse[a[link]], inverse[b[link]]
             lo_list.append(np.minimum(va, vb))
             hi_list.append(np.maximum(va, vb))
@@ -277,23 +277,23 @@ def _merge_columns(cols: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: i
     itself when nothing merges.
     """
     # Any order within a cluster will do; labels that fit 16 bits sort by radix (O(n)).
-    order = np.argsort(label.astype(np.uint16) if n <= 1 << 16 else label, kind='stable')
+    order = (label.astype(np.uint16) if n <= 1 << 16 else label).argsort(kind='stable')
     cnt = np.bincount(label, minlength=n)
-    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
+    starts = np.concatenate([[0], cnt.cumsum()[:-1]])
     # Boxes (K, 3) from the sorted coordinate columns (contiguous rows reduce faster).
-    ps = np.take(cols, order, axis=1)
+    ps = cols.take(order, axis=1)
     lo = np.minimum.reduceat(ps, starts, axis=1).T
     hi = np.maximum.reduceat(ps, starts, axis=1).T
     g = cfg.merge_gap_m
     small = (hi[:, 0] - lo[:, 0] <= cfg.merge_max_footprint_m) & \
         (hi[:, 1] - lo[:, 1] <= cfg.merge_max_footprint_m)
-    cand = np.flatnonzero(small)
+    cand = small.nonzero()[0]
     if cand.size < 2:
         return n, vlabel
     # Only pairs whose x-intervals overlap within g (not all pairs): sorted by x-lo, the
     # partners of a box are the boxes after it that start by its x-hi + g (g >= 0, so the
     # other half of the x-test holds for them).
-    cand = cand[np.argsort(lo[cand, 0], kind='stable')]
+    cand = cand[lo[cand, 0].argsort(kind='stable')]
     end = np.searchsorted(lo[cand, 0], hi[cand, 0] + g, side='right')
     span = end - np.arange(1, cand.size + 1)
     tot = int(span.sum())
@@ -307,7 +307,7 @@ def _merge_columns(cols: np.ndarray, label: np.ndarray, vlabel: np.ndarray, n: i
                & (lo[ia, 1] <= hi[ib, 1] + g) & (lo[ib, 1] <= hi[ia, 1] + g))
     vgap = np.maximum(lo[ia, 2] - hi[ib, 2], lo[ib, 2] - hi[ia, 2])
     join = overlap & (vgap <= cfg.merge_vertical_gap_m)
-    if not np.any(join):
+    if not join.any():
         return n, vlabel
     n2, comp = components(n, ia[join], ib[join])
     return int(n2), comp[vlabel]
@@ -362,7 +362,7 @@ def front_split(xyz: np.ndarray, select: np.ndarray, ri: RangeImage, cfg: Cluste
     hi = np.full(n_sl, -np.inf)
     np.minimum.at(lo, sl, sd)
     np.maximum.at(hi, sl, sd)
-    narrow = np.flatnonzero((hi - lo < _ARM_MAX_WIDTH_M) & (np.arange(n_sl) >= 2))
+    narrow = ((hi - lo < _ARM_MAX_WIDTH_M) & (np.arange(n_sl) >= 2)).nonzero()[0]
     end = 0.15 * narrow[0] if narrow.size else bucket_size_m
     front = none.copy()
     front[front_idx] = True
@@ -374,7 +374,7 @@ def front_split(xyz: np.ndarray, select: np.ndarray, ri: RangeImage, cfg: Cluste
 def append_front(cl: Clusters, xyz: np.ndarray, front: np.ndarray, bucket: np.ndarray,
                  voxel_size_m: float) -> tuple[Clusters, int]:
     """``cl`` plus two clusters: the bucket and the rest of the front (returns the bucket's)."""
-    idx = np.flatnonzero(front)
+    idx = front.nonzero()[0]
     lab = np.where(bucket[idx], 0, 1).astype(np.int64)
     keys = voxel_keys(xyz[idx].astype(np.float64), voxel_size_m) * 2 + lab
     ukeys, inverse = np.unique(keys, return_inverse=True)
@@ -418,10 +418,10 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     # by one sort of their labels.
     vk = cl.voxel_keys
     vl = cl.voxel_label
-    vo = np.argsort(vl.astype(np.uint16) if k <= 1 << 16 else vl, kind='stable')
+    vo = (vl.astype(np.uint16) if k <= 1 << 16 else vl).argsort(kind='stable')
     vx = ((vk[vo] >> (2 * _BITS)) & ((1 << _BITS) - 1)) - _BIAS
     vy = ((vk[vo] >> _BITS) & ((1 << _BITS) - 1)) - _BIAS
-    st = np.concatenate([[0], np.cumsum(np.bincount(vl, minlength=k))[:-1]])
+    st = np.concatenate([[0], np.bincount(vl, minlength=k).cumsum()[:-1]])
     lo_x, hi_x = np.minimum.reduceat(vx, st), np.maximum.reduceat(vx, st)
     lo_y, hi_y = np.minimum.reduceat(vy, st), np.maximum.reduceat(vy, st)
     vr2 = (vx * vx + vy * vy).astype(np.float64)
@@ -429,7 +429,7 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     # Wider than a person (in whole voxels), and near enough to matter.
     big = ((np.maximum(hi_x - lo_x, hi_y - lo_y) + 1) * voxel_size_m > person_side_m + 0.5) \
         & (near <= near_m)
-    sel = np.flatnonzero(big[lab])
+    sel = big[lab].nonzero()[0]
     if sel.size == 0:
         return cl
     is_static = static(pi[sel])
@@ -454,7 +454,7 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     # one row's width past the last column) and one ring up.
     for nbp in (pix + 1 - w * (col >= w - 1), pix + 2 - w * (col >= w - 2), pix + w):
         j = local[flat[nbp]]  # -1 where no point or not in a big cluster (local[-1] = -1)
-        m = np.flatnonzero(j >= 0)
+        m = (j >= 0).nonzero()[0]
         m = m[owner[j[m]] == owner[m]]
         a_list.append(m)
         b_list.append(j[m])
@@ -467,10 +467,10 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     # piece's extremes by one reduction along contiguous rows (a minimum is the same in any
     # order; only comparisons and differences of them follow, so the sign of a zero cannot
     # matter), widened to float64 after.
-    by_piece = np.argsort(seg.astype(np.uint16) if nseg <= 1 << 16 else seg, kind='stable')
-    starts = np.concatenate([[0], np.cumsum(cnt)[:-1]])
-    vals = np.stack([np.take(xyz[:, 0], g), np.take(xyz[:, 1], g), above_ground[g]])
-    vals = np.take(vals, by_piece, axis=1)
+    by_piece = (seg.astype(np.uint16) if nseg <= 1 << 16 else seg).argsort(kind='stable')
+    starts = np.concatenate([[0], cnt.cumsum()[:-1]])
+    vals = np.stack([xyz[:, 0].take(g), xyz[:, 1].take(g), above_ground[g]])
+    vals = vals.take(by_piece, axis=1)
     mins = np.minimum.reduceat(vals, starts, axis=1).T.astype(np.float64)
     maxs = np.maximum.reduceat(vals, starts, axis=1).T.astype(np.float64)
     side = np.maximum(maxs[:, 0] - mins[:, 0], maxs[:, 1] - mins[:, 1])
@@ -493,7 +493,7 @@ def split_people(xyz: np.ndarray, cl: Clusters, ri: RangeImage, above_ground: np
     seg_owner[seg] = owner
     per_owner = np.bincount(seg_owner[person], weights=cnt[person], minlength=k)
     person &= per_owner[seg_owner] < total[seg_owner]
-    cut = np.flatnonzero(person)
+    cut = person.nonzero()[0]
     if cut.size == 0:
         return cl
     new_id = np.full(nseg, -1, dtype=np.int64)

@@ -180,7 +180,7 @@ class PolarGrid:
             # np.take on int32 indices: 0.7 of a fancy-index gather here.
             q = np.fmin(range_xy, self._cap)
             q *= self._inv_q
-            cell = np.take(self._lut_cell32, q.astype(np.int32))
+            cell = self._lut_cell32.take(q.astype(np.int32))
             cell += sector
             return cell.astype(np.int64)
         if self._lut is None:
@@ -318,8 +318,8 @@ class GroundEstimator:
         if n_valid == valid.shape[0]:
             cols = tuple(xyz[::stride].T.astype(np.float64, order='C'))
         else:
-            rows = np.flatnonzero(valid)[::stride]
-            cols = tuple(np.take(xyz[:, i], rows).astype(np.float64) for i in range(3))
+            rows = valid.nonzero()[0][::stride]
+            cols = tuple(xyz[:, i].take(rows).astype(np.float64) for i in range(3))
         band = self._band(cols, prior)
         if band.size < 20 and prior is not self._prior:
             prior = self._prior
@@ -377,7 +377,7 @@ class GroundEstimator:
         """Indices of the points (float64 columns) within prior_band_m of ``plane``."""
         n = plane.normal
         h = cols[0] * n[0] + cols[1] * n[1] + cols[2] * n[2] + plane.d
-        return np.flatnonzero(np.abs(h) < self.cfg.prior_band_m)
+        return (np.abs(h) < self.cfg.prior_band_m).nonzero()[0]
 
     def _refine(self, sample: tuple[np.ndarray, ...], normal: np.ndarray,
                 dd: float) -> tuple[Plane | None, int]:
@@ -388,16 +388,16 @@ class GroundEstimator:
         prev = None
         for _ in range(2):
             r = sx * normal[0] + sy * normal[1] + sz * normal[2] + dd
-            sel = np.flatnonzero(np.abs(r) < cfg.plane_inlier_m)
+            sel = (np.abs(r) < cfg.plane_inlier_m).nonzero()[0]
             inliers = sel.size
             if inliers < 10 or (prev is not None and inliers == prev.size
                                 and bool((sel == prev).all())):
                 break  # too few, or the same inliers again: the same fit
             prev = sel
             q = np.empty((3, inliers))
-            np.take(sx, sel, out=q[0])
-            np.take(sy, sel, out=q[1])
-            np.take(sz, sel, out=q[2])
+            sx.take(sel, out=q[0])
+            sy.take(sel, out=q[1])
+            sz.take(sel, out=q[2])
             # The mean as np.mean computes it (sum, then a division), without its overhead.
             c = q.sum(axis=1) / inliers
             q -= c[:, None]
@@ -431,8 +431,8 @@ class GroundEstimator:
         # Pixels of one column share their azimuth (to a column width): the horizontal
         # distance between them is the difference of their horizontal ranges. (np.take
         # clips the -1 of pixels without a return to point 0, as np.maximum(idx, 0) did.)
-        hi = np.take(h, idx, mode='clip')
-        r = np.take(ri.range_xy_m, idx, mode='clip')
+        hi = h.take(idx, mode='clip')
+        r = ri.range_xy_m.take(idx, mode='clip')
         ri_ = r * np.float32(self._tan_vertical)
         dz = hi[1:] - hi[:-1]  # segment from row k to row k + 1
         adz = np.abs(dz)
@@ -479,7 +479,7 @@ class GroundEstimator:
         # (rows - 1, W) segment images is at the same index as row k of the image.
         w = hi.shape[1]
         hf, rf, ff = hi.reshape(-1), r.reshape(-1), flat.reshape(-1)
-        p = np.flatnonzero(foot[2:].reshape(-1)) + 2 * w
+        p = foot[2:].reshape(-1).nonzero()[0] + 2 * w
         sunk, lip = self._lip(hf, rf, ff, p, w)
         # The steep side rising from a foot: the upper end of its rising segment.
         seed = p[sunk & (hf[p + w] > lip + np.float32(_SUNK_M))]
@@ -491,14 +491,14 @@ class GroundEstimator:
         off = np.arange(-_SUNK_RUN_COLUMNS, _SUNK_RUN_COLUMNS + 1)
         near = np.zeros(hi.size, dtype=bool)
         near[(seed - col)[:, None] + np.clip(col[:, None] + off, 0, w - 1)] = True
-        q = np.flatnonzero(near)
+        q = near.nonzero()[0]
         sk, _ = self._lip(hf, rf, ff, q, w)
         sk &= have.reshape(-1)[q]
         nxt = q[1:]
         link = sk[1:] & sk[:-1] & (nxt == q[:-1] + 1) & (nxt % w != 0) \
             & (np.abs(rf[nxt] - rf[q[:-1]]) < _SUNK_RUN_DR_M) \
             & (np.abs(hf[nxt] - hf[q[:-1]]) < _SUNK_RUN_DH_M)
-        run = np.concatenate([[0], np.cumsum(~link)])
+        run = np.concatenate([[0], (~link).cumsum()])
         hit = np.zeros(run[-1] + 1, dtype=bool)
         hit[run[np.searchsorted(q, seed)]] = True
         out = np.zeros(hi.size, dtype=bool)
@@ -544,12 +544,12 @@ class GroundEstimator:
         h = plane.height(xyz_clean).astype(np.float32, copy=False)
         x, y = xyz_clean[:, 0], xyz_clean[:, 1]
         cell = self.grid.cells(ri.range_xy_m, ri.azimuth_rad)
-        if not np.any(valid):
+        if not valid.any():
             return self._empty(plane, fitted, n_in, valid, np.zeros(n_pts, dtype=bool), h, cell)
         vertical, foot = self._steep(ri, h)
         vertical &= valid
         cand = valid & ~vertical
-        vi = np.flatnonzero(cand)
+        vi = cand.nonzero()[0]
         if vi.size == 0:
             return self._empty(plane, fitted, n_in, valid, vertical, h, cell)
         # The cells up to one ring beyond the farthest point (an indoor revolution reaches 15
@@ -564,7 +564,7 @@ class GroundEstimator:
         xv, yv, hv = x[vi], y[vi], h[vi]
         zmin = np.full(nc, np.inf, dtype=np.float32)
         np.minimum.at(zmin, c, hv)
-        seed = np.flatnonzero(hv < zmin[c] + np.float32(cfg.seed_band_m))
+        seed = (hv < zmin[c] + np.float32(cfg.seed_band_m)).nonzero()[0]
         cnt, mx, my, mz, a, b, rms = _cell_planes(c[seed], xv[seed], yv[seed], hv[seed], nc,
                                                   cfg.slope_regularisation)
         mx, my, mz, a, b = (v.astype(np.float32) for v in (mx, my, mz, a, b))
@@ -573,7 +573,7 @@ class GroundEstimator:
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
         # (A valid point is vertical or a candidate: the vertical ones counted as the rest.)
-        n_all = np.bincount(cell if all_valid else cell[np.flatnonzero(valid)], minlength=nc)
+        n_all = np.bincount(cell if all_valid else cell[valid.nonzero()[0]], minlength=nc)
         n_cand = np.bincount(c, minlength=nc)
         n_vert = n_all - n_cand
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
@@ -582,7 +582,7 @@ class GroundEstimator:
         # on a wall, not a patch of ground: its points are ground only on the plane of an
         # adjacent ground cell.
         foot_v = foot[vi]  # the candidates' feet
-        n_foot = np.bincount(c[np.flatnonzero(foot_v)], minlength=nc)
+        n_foot = np.bincount(c[foot_v.nonzero()[0]], minlength=nc)
         foot_cell = flat & (n_foot > _FOOT_FRACTION * n_cand)
         flat &= ~foot_cell
         seed_cell = flat & (mz <= cfg.seed_height_m)
@@ -593,7 +593,7 @@ class GroundEstimator:
         # ground half a metre below it just because their centroids are a metre apart.
         pa, pb = grid.pairs
         # Only pairs of flat cells can join.
-        both = np.flatnonzero(flat[pa] & flat[pb])
+        both = (flat[pa] & flat[pb]).nonzero()[0]
         pa, pb = pa[both], pb[both]
         ddx, ddy = mx[pb] - mx[pa], my[pb] - my[pa]
         dist = np.sqrt(ddx * ddx + ddy * ddy)
@@ -607,7 +607,7 @@ class GroundEstimator:
         comp_seeded = np.bincount(comp, seed_cell, comp.max() + 1) > 0
         ground_cell = flat & comp_seeded[comp]
         c0 = mz - a * mx - b * my
-        if np.any(foot_cell):
+        if foot_cell.any():
             self._level_feet(grid, ground_cell, foot_cell, mx, my, mz, c0, a, b)
         # Points: own cell plane, then the adjacent ground cells' planes (edge cells).
         g_own = _eval(c, xv, yv, c0, a, b)
@@ -622,7 +622,7 @@ class GroundEstimator:
         # at once, as (4, n) arrays.
         nbt = grid.neighbour_table
         beside = ground_cell[nbt].any(axis=0)
-        rest = np.flatnonzero(~is_g & (dh <= _NEIGHBOUR_BAND_M) & beside[c])
+        rest = (~is_g & (dh <= _NEIGHBOUR_BAND_M) & beside[c]).nonzero()[0]
         if rest.size:
             nb = nbt[:, c[rest]]
             dn = hv[rest] - (c0[nb] + a[nb] * xv[rest] + b[nb] * yv[rest])
@@ -645,7 +645,7 @@ class GroundEstimator:
         above_all = h - cell_ground[cell]
         above_all[vi] = above
         if not all_valid:
-            above_all[np.flatnonzero(~valid)] = 0.0
+            above_all[(~valid).nonzero()[0]] = 0.0
         return GroundResult(plane=plane, plane_fitted=fitted, plane_inliers=n_in,
                             is_ground=is_ground, noise=noise, vertical=vertical, height_m=h,
                             above_ground_m=above_all, cell=cell,
@@ -662,7 +662,7 @@ class GroundEstimator:
         level with the plane of the nearest ground cell inward along its sector, extended to
         it, where a wall's lowest return is up to a ring spacing above that plane.
         """
-        fc = np.flatnonzero(foot_cell)
+        fc = foot_cell.nonzero()[0]
         rows = np.arange(grid.rings)[:, None]
         inward = np.maximum.accumulate(
             np.where(ground_cell.reshape(grid.rings, grid.sectors), rows, -1), axis=0)

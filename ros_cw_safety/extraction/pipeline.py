@@ -213,8 +213,8 @@ class Extractor:
                  sensor_pose: np.ndarray | None) -> _Located:
         """The selected points in odom, their voxels and columns (computed once a revolution)."""
         if self._where is None:
-            idx = np.flatnonzero(select)
-            pts = np.take(xyz, idx, axis=0)
+            idx = select.nonzero()[0]
+            pts = xyz.take(idx, axis=0)
             if sensor_pose is not None:
                 pts = transform(pts, np.asarray(sensor_pose, dtype=np.float64))
             row = np.full(select.shape[0], -1, dtype=np.int64)
@@ -235,7 +235,7 @@ class Extractor:
             return None
         where = self._located(xyz, select, sensor_pose)
         out = np.zeros(select.shape[0], dtype=bool)
-        out[np.flatnonzero(select)] = self.static_map.static_mask_at(where.voxel, stamp_ns)
+        out[select.nonzero()[0]] = self.static_map.static_mask_at(where.voxel, stamp_ns)
         return out
 
     def _static(self, xyz: np.ndarray, select: np.ndarray, cl, cand_of: np.ndarray,
@@ -252,7 +252,7 @@ class Extractor:
         where = self._located(xyz, select, sensor_pose)
         rows = where.row[cl.point_index]
         cid = cand_of[cl.label]
-        hi = np.flatnonzero(cid >= 0)  # the clustered points in a candidate
+        hi = (cid >= 0).nonzero()[0]  # the clustered points in a candidate
         ci = cid[hi].astype(np.int64)
         rh = rows[hi]
         vox, col = where.voxel[rh], where.column[rh]
@@ -267,7 +267,7 @@ class Extractor:
 
         def of(flags: np.ndarray) -> np.ndarray:
             """Candidate points (of ``hi``) whose candidate is flagged."""
-            return np.flatnonzero(flags[ci])
+            return flags[ci].nonzero()[0]
 
         # The map is asked only where the answer matters: the bucket is never static, and
         # only weak workers are protected by the agent memory of the columns.
@@ -292,8 +292,8 @@ class Extractor:
         # worker. The centroids, not the columns: anything once taken for a worker (the bucket,
         # the truck's edge) marks the columns round it for minutes.
         background = strong & mostly
-        for i in np.flatnonzero(background):
-            c = np.take(where.points, rh[ci == i], axis=0).mean(axis=0)
+        for i in background.nonzero()[0]:
+            c = where.points.take(rh[ci == i], axis=0).mean(axis=0)
             if smap.agent_near(c[:2], stamp_ns, _AGENT_NEAR_M):
                 background[i] = False
         static = mostly & ((~worker & ~confident) | (weak & ~recent) | background)
@@ -302,8 +302,8 @@ class Extractor:
         # rope marked the columns over it; one who crouched has his centroid where he stood).
         one_ring = self._rings < 2
         thin = one_ring & ~confident
-        for i in np.flatnonzero(weak & one_ring & ~static):
-            c = np.take(where.points, rh[ci == i], axis=0).mean(axis=0)
+        for i in (weak & one_ring & ~static).nonzero()[0]:
+            c = where.points.take(rh[ci == i], axis=0).mean(axis=0)
             if not smap.agent_near(c[:2], stamp_ns, _CROUCH_SHIFT_M) \
                     and smap.on_thin_line(c[:2], stamp_ns):
                 static[i] = True
@@ -323,11 +323,11 @@ class Extractor:
             & (self._ring_width >= _BODY_RING_WIDTH_M)
         learn = np.ones(rows.shape[0], dtype=bool)
         learn[hi[of(confident | crouched)]] = False
-        smap.update_at(where.voxel[rows[np.flatnonzero(learn)]], stamp_ns)
+        smap.update_at(where.voxel[rows[learn.nonzero()[0]]], stamp_ns)
         # Small learned objects (cones, posts) keep their memory while a worker hides them.
         foot = np.maximum(cands['max_x'] - cands['min_x'], cands['max_y'] - cands['min_y'])
         small = (foot <= self.cfg.classify.worker_max_footprint_m) & ~confident
-        if np.any(small):
+        if small.any():
             smap.track_small_at(vox[of(small)])
         if smap.tracks_small:
             z = xyz[:, 2]
@@ -344,7 +344,7 @@ class Extractor:
             smap.hold_occluded_at(range_at, ri.width, None if sensor_pose is None
                                   else np.asarray(sensor_pose, dtype=np.float64), stamp_ns)
         smap.mark_agents_at(col[of(strong)], stamp_ns)
-        agents = np.flatnonzero(strong)
+        agents = strong.nonzero()[0]
         if agents.size:
             # Centroids of the agents alone (the same sums, in the same order, as over all).
             ia = of(strong)
@@ -369,7 +369,7 @@ class Extractor:
         # Label per cluster, then per point (one gather): candidates by class, the rest noise.
         cls = cands['object_class']
         of_cluster = np.full(cand_of.shape[0], P.LABEL_NOISE, dtype=np.uint8)
-        have = np.flatnonzero(cand_of >= 0)
+        have = (cand_of >= 0).nonzero()[0]
         of_cluster[have] = _CLASS_LABEL[cls[cand_of[have]]]
         label[cl.point_index] = of_cluster[cl.label]
         return label, cluster_id

@@ -99,7 +99,7 @@ def project(
     pixel = row * np.int32(width)
     pixel += col
     pixel = pixel.astype(np.int64)
-    vi = np.arange(n) if all_valid else np.flatnonzero(valid)
+    vi = np.arange(n) if all_valid else valid.nonzero()[0]
     if vi.size:
         pix = pixel if all_valid else pixel[vi]
         flat[pix] = vi
@@ -109,7 +109,7 @@ def project(
             best = np.full(LAYERS * width, np.inf, dtype=np.float32)
             rv = rng2[vi]
             np.minimum.at(best, pix, rv)
-            near = np.flatnonzero(rv <= best[pix])
+            near = (rv <= best[pix]).nonzero()[0]
             flat[pix[near]] = vi[near]
     return RangeImage(valid=valid, finite=finite, row=row, col=col,
                       azimuth_rad=az.astype(np.float32, copy=False),
