@@ -43,6 +43,9 @@ nodes:
 
   odometry:
     executable: odometry
+    ros__parameters:
+      odometry:
+        fixed_mount: false           # true for a scanner on a pole at the site edge (pose held)
 
   tracker:
     executable: tracker

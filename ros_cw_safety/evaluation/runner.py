@@ -252,6 +252,8 @@ def scenario_parameters(scenario: str) -> dict[str, dict[str, Any]]:
             'machine': {'on_machine': on_machine},
             'background': {'mode': 'odometry' if on_machine else 'fixed'},
         },
+        # A scanner on a pole at the site edge does not move: hold its pose.
+        'odometry': {'odometry': {'fixed_mount': scn.sensor.mount == 'fixed'}},
     }
     # The antenna in the sensor frame at the start (odom == the first revolution's velodyne).
     rx, ry = float(state.receiver[0]) - sx, float(state.receiver[1]) - sy

@@ -168,6 +168,9 @@ class OdometryNode(Node):
                       resets=c.resets, restarts=c.restarts, degenerate_revolutions=c.degenerate,
                       insufficient_revolutions=c.insufficient, invalid_points=c.invalid_points,
                       ground_unobserved=c.ground_unobserved)
+        if self.cfg.odometry.fixed_mount:
+            values.update(fixed_mount=True, mount_strikes=c.mount_strikes,
+                          mount_moves=c.mount_moves)
         if r is not None:
             values.update(status=r.status, registration_ms=r.registration_ms,
                           points_in=r.n_points_in, points_used=r.n_points_used,
@@ -177,6 +180,12 @@ class OdometryNode(Node):
             return ERROR, f'no point cloud for {self.cfg.stale_input_s} s', values
         if r is not None and r.status != STATUS_OK:
             return WARN, f'odometry {r.status}', values
+        if c.mount_moves:
+            # Latched: the fixed scanner was knocked; odom followed it, but the mount (and the
+            # zones drawn against the old view) want a look.
+            return WARN, (f'fixed scanner moved {c.mount_moves} time(s), last by '
+                          f'{c.last_mount_move_m:.2f} m / {c.last_mount_move_deg:.1f} deg: '
+                          'check the mount'), values
         return OK, 'ok', values
 
     def close(self) -> None:

@@ -8,7 +8,9 @@ LiDAR odometry (pure): KISS-ICP per revolution with deskew, health checks and re
 from ros_cw_safety.odometry.config import OdometryConfig
 from ros_cw_safety.odometry.odometry import (
     STATUS_DEGENERATE,
+    STATUS_FAILED_HELD,
     STATUS_INSUFFICIENT,
+    STATUS_MOUNT_MOVED,
     STATUS_OK,
     STATUS_RESET,
     STATUS_RESTARTED,
@@ -18,6 +20,7 @@ from ros_cw_safety.odometry.odometry import (
 )
 
 __all__ = [
-    'STATUS_DEGENERATE', 'STATUS_INSUFFICIENT', 'STATUS_OK', 'STATUS_RESET', 'STATUS_RESTARTED',
+    'STATUS_DEGENERATE', 'STATUS_FAILED_HELD', 'STATUS_INSUFFICIENT', 'STATUS_MOUNT_MOVED',
+    'STATUS_OK', 'STATUS_RESET', 'STATUS_RESTARTED',
     'LidarOdometry', 'OdometryConfig', 'OdometryResult', 'constraint_eigenvalues',
 ]

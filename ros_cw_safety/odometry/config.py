@@ -97,6 +97,29 @@ class OdometryConfig:
         '19 m.'))
     mover_margin_m: float = field(default=0.3, metadata=meta(
         'Radius added around a tracked mover\'s footprint when excluding it, m.', min=0.0))
+    fixed_mount: bool = field(default=False, metadata=meta(
+        'The scanner stands still (on a pole or tripod at the site edge, papers\' experiment '
+        '3.2): the pose is held where it was and each revolution is registered only to check '
+        'it, so odom cannot wander with the map (free KISS-ICP on a still scanner random-walks '
+        '~5 cm and moves the tracks with it). A registration that disagrees beyond the '
+        'tolerance for fixed_mount_confirm_revolutions in a row is a bumped mount: the pose '
+        'moves there (odom stays the site frame) and /diagnostics warns.'))
+    fixed_mount_tolerance_m: float = field(default=0.1, metadata=meta(
+        'Registration offset from the held pose still counted as noise (fixed_mount), m.',
+        min=0.001))
+    fixed_mount_tolerance_deg: float = field(default=0.3, metadata=meta(
+        'Rotation offset still counted as noise (fixed_mount), deg.', min=0.001, max=45.0))
+    fixed_mount_inlier_m: float = field(default=0.3, metadata=meta(
+        'A registered point this near the map is an inlier (fixed_mount bump test), m.',
+        min=0.01))
+    fixed_mount_inlier_gain: float = field(default=0.1, metadata=meta(
+        'A registration beyond the tolerance counts towards a bump only when it puts this '
+        'much larger a share of the points on the map than the held pose does (fixed_mount).',
+        min=0.0, max=1.0))
+    fixed_mount_confirm_revolutions: int = field(default=5, metadata=meta(
+        'Revolutions in a row beyond the tolerance before the mount counts as moved '
+        '(fixed_mount; one revolution half hidden by a passing truck must not move it).',
+        min=1, max=1000))
 
     def __post_init__(self) -> None:
         validate(self)

@@ -50,6 +50,8 @@ STATUS_DEGENERATE = 'degenerate'
 STATUS_INSUFFICIENT = 'insufficient_points'
 STATUS_RESET = 'registration_failed_reset'
 STATUS_RESTARTED = 'restarted'  # time went backwards (a replay restarted): odom from identity
+STATUS_MOUNT_MOVED = 'fixed_mount_moved'  # a fixed scanner was bumped: the held pose moved
+STATUS_FAILED_HELD = 'registration_failed_held'  # fixed mount: implausible check, pose held
 
 # Shortest scan span that can be deskewed: KISS-ICP normalises the times by their span, and a
 # zero span aborts inside Sophus.
@@ -96,6 +98,10 @@ class _Counters:
     degenerate: int = 0
     invalid_points: int = 0
     ground_unobserved: int = 0  # registrations the ground could not correct
+    mount_strikes: int = 0  # fixed mount: registrations beyond the tolerance of the held pose
+    mount_moves: int = 0  # fixed mount: confirmed moves of the scanner
+    last_mount_move_m: float = 0.0
+    last_mount_move_deg: float = 0.0
     extra: dict[str, int] = field(default_factory=dict)
 
 
@@ -232,6 +238,8 @@ class LidarOdometry:
         self._odom_from_map = np.eye(4)
         self._results = 0
         self._first_span_s = 0.0
+        self._mount_strikes = 0  # fixed mount: registrations in a row beyond the tolerance
+        self._last_inliers = (math.nan, math.nan)
 
     def reset(self) -> None:
         """Start over: odom becomes the sensor pose at the next revolution."""
@@ -351,6 +359,20 @@ class LidarOdometry:
             max_correspondance_distance=3.0 * sigma, kernel=sigma,
         )
         new_pose = np.asarray(new_pose, dtype=float)
+        if c.fixed_mount:
+            status, corr_m, corr_deg = self._hold_fixed_mount(new_pose, source, frame_down,
+                                                              ground_pts, end_s)
+            weakest = 1.0 / 3.0
+            if c.degeneracy_check:
+                weakest = min(constraint_eigenvalues(scene_points))
+            degenerate = weakest < c.degenerate_eigen_ratio
+            if degenerate:
+                self.counters.degenerate += 1
+            # A weak check does not weaken the held pose: the flag is reported, the status and
+            # the covariance stay those of the pose.
+            if restarted:
+                status = STATUS_RESTARTED
+            return result(status, self._last_pose, degenerate, weakest, corr_m, corr_deg)
         deviation = np.linalg.inv(initial_guess) @ new_pose if np.isfinite(new_pose).all() \
             else np.full((4, 4), np.nan)
         corr_m = float(np.linalg.norm(deviation[:3, 3]))
@@ -393,6 +415,67 @@ class LidarOdometry:
         else:
             status = STATUS_DEGENERATE if degenerate else STATUS_OK
         return result(status, new_pose, degenerate, weakest, corr_m, corr_deg)
+
+    def _hold_fixed_mount(self, registered: np.ndarray, source: np.ndarray,
+                          frame_down: np.ndarray, ground_pts: np.ndarray,
+                          end_s: float) -> tuple[str, float, float]:
+        # A still scanner: the held pose is the answer and the registration (from the held
+        # pose, zero velocity) only checks it. The map grows at the held pose, so it cannot
+        # random-walk; a registration that disagrees is left out of the map, and only a run of
+        # them moves the pose (a bumped mount), where odom stays the site frame.
+        c = self.config
+        self._last_inliers = (math.nan, math.nan)  # held, registered (for probes)
+        held = self._last_pose
+        finite = bool(np.isfinite(registered).all())
+        if finite and c.ground_constraint and len(ground_pts):
+            registered = self._ground_corrected(ground_pts, registered)
+        off_m, off_deg = -1.0, -1.0
+        if finite:
+            dev = np.linalg.inv(held) @ registered
+            off_m = float(np.linalg.norm(dev[:3, 3]))
+            off_deg = _rotation_angle_deg(dev[:3, :3])
+        self._last_end_s = end_s
+        if finite and off_m <= c.fixed_mount_tolerance_m \
+                and off_deg <= c.fixed_mount_tolerance_deg:
+            self._mount_strikes = 0
+            self._map.update(frame_down, held)
+            self._update_ground(ground_pts, held)
+            return STATUS_OK, off_m, off_deg
+        plausible = finite and off_m <= c.max_correction_m and off_deg <= c.max_correction_deg
+        if plausible:
+            # The swinging machine drags a registration off a still scanner by decimetres
+            # (fixed_site): a bump is when the registered pose explains the scene clearly
+            # better than the held one, not merely differs from it.
+            held_in, reg_in = self._inlier_fractions(source, (held, registered))
+            self._last_inliers = (held_in, reg_in)
+            if reg_in - held_in < c.fixed_mount_inlier_gain:
+                self._mount_strikes = 0
+                return STATUS_OK, off_m, off_deg
+        self.counters.mount_strikes += 1
+        self._mount_strikes += 1
+        if not plausible or self._mount_strikes < c.fixed_mount_confirm_revolutions:
+            return (STATUS_OK if plausible else STATUS_FAILED_HELD), off_m, off_deg
+        self._mount_strikes = 0
+        self.counters.mount_moves += 1
+        self.counters.last_mount_move_m, self.counters.last_mount_move_deg = off_m, off_deg
+        self._last_pose = _orthonormal(registered)
+        self._map.update(frame_down, self._last_pose)
+        self._update_ground(ground_pts, self._last_pose)
+        return STATUS_MOUNT_MOVED, off_m, off_deg
+
+    def _inlier_fractions(self, source: np.ndarray,
+                          poses: tuple[np.ndarray, ...]) -> list[float]:
+        # Share of the registered points within fixed_mount_inlier_m of the map, per pose.
+        r = self.config.fixed_mount_inlier_m
+        map_pts = np.asarray(self._map.point_cloud())
+        if not len(map_pts) or not len(source):
+            return [0.0 for _ in poses]
+        tree = cKDTree(map_pts)
+        out = []
+        for pose in poses:
+            d, _ = tree.query(source @ pose[:3, :3].T + pose[:3, 3], distance_upper_bound=r)
+            out.append(float(np.mean(d < r)))
+        return out
 
     def _commit_motion(self, end_s: float, pose: np.ndarray) -> None:
         # Constant-twist model from the last two revolutions (KISS-ICP's), per second: a

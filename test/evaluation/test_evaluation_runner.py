@@ -114,6 +114,8 @@ def test_scenario_parameters_follow_the_mounting() -> None:
     swing = runner.scenario_parameters('backhoe_swing')
     assert swing['extraction']['machine']['on_machine'] is True
     assert swing['extraction']['background']['mode'] == 'odometry'
+    assert fixed['odometry']['odometry']['fixed_mount'] is True
+    assert swing['odometry']['odometry']['fixed_mount'] is False
     # the cab roof's front-left corner (scenario sensor x 0.8, y 0.9 in the upper structure)
     assert swing['geofence']['machine']['sensor_offset_x_m'] == pytest.approx(0.8)
     assert swing['geofence']['machine']['sensor_offset_y_m'] == pytest.approx(0.9)
