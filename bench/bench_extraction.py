@@ -3,11 +3,13 @@ Benchmark: ms per revolution of the whole extraction, with Patchwork++ timed on 
 
 Revolutions: the real outdoor pcap (strongest return) and indoor bag (dual return), and
 analytic full-FOV site scenes (single ~29k and dual ~57k points: ground + walls ring + workers,
-every laser returns). Reports the median and 90th percentile of each stage and of
-Patchwork++'s ``estimateGround`` on the same revolutions, in the same run, on one core, and the
-thread CPU time of the whole extraction, of Patchwork++ and of our range image + ground alone,
-with their ratios (the wall-clock columns swing with the load of a shared machine; CPU-time
-ratios within one run do not).
+every laser returns). Reports the median and 90th percentile of each stage (thread CPU time by
+default: the pipeline's stage clock is swapped for ``time.thread_time`` in this process;
+``--clock wall`` for wall-clock stages) and of Patchwork++'s ``estimateGround`` (wall clock) on
+the same revolutions, in the same run, on one core, and the thread CPU time of the whole
+extraction, of Patchwork++ and of our range image + ground alone, with their ratios: the median
+of the per-revolution ratios, each revolution's pair timed back to back (wall-clock times swing
+with the load of a shared machine; CPU-time ratios within one run much less).
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_extraction.py
 
@@ -99,6 +101,9 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
             ground_cpu_ms.append((time.thread_time() - c0) * 1e3)
     n = int(np.median([p.shape[0] for p in revs]))
     row = {'name': name, 'points': n}
+    # Per revolution, so that a burst of load on the shared machine falls in both.
+    row['ground_ratio'] = float(np.median(np.array(ground_cpu_ms) / np.array(pw_cpu_ms)))
+    row['whole_ratio'] = float(np.median(np.array(cpu_ms) / np.array(pw_cpu_ms)))
     for k, v in stages.items():
         row[k] = (float(np.median(v)), float(np.percentile(v, 90)))
     row['patchwork'] = (float(np.median(pw_ms)), float(np.percentile(pw_ms, 90)))
@@ -117,7 +122,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument('--shared-data', type=Path, default=REPO.parent / 'shared' / 'data')
     ap.add_argument('--warm-s', type=float, default=0.0,
                     help='seconds of revolutions (10 Hz) before timing: a learned static map')
+    ap.add_argument('--clock', choices=('cpu', 'wall'), default='cpu',
+                    help='the stage columns: thread CPU time (default) or wall clock')
     args = ap.parse_args(argv)
+    if args.clock == 'cpu':
+        import types
+
+        from ros_cw_safety.extraction import pipeline
+
+        pipeline.time = types.SimpleNamespace(perf_counter=time.thread_time)
     la = os.getloadavg()
     print(f'load average at start (1, 5, 15 min): {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}')
     scene = _full_scene()
@@ -142,15 +155,16 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         cells = ' '.join(f'{r[c][0]:7.2f} / {r[c][1]:6.2f}' for c in cols)
         print(f'{r["name"]:34s} {r["points"]:7d} {cells}')
-    print('ms per revolution: median / p90 (wall clock); patchwork = pypatchworkpp '
-          'estimateGround; cpu, patchwork_cpu: thread CPU time of the whole extraction and '
-          'of Patchwork++, median / min; ground_cpu: thread CPU time of range image + ground '
-          'alone, median / min')
+    clock = 'thread CPU time' if args.clock == 'cpu' else 'wall clock'
+    print(f'ms per revolution: stages median / p90 ({clock}); patchwork = pypatchworkpp '
+          'estimateGround, median / p90 (wall clock); cpu, patchwork_cpu: thread CPU time of '
+          'the whole extraction and of Patchwork++, median / min; ground_cpu: thread CPU time '
+          'of range image + ground alone, median / min')
     # Ratios within one run are what a shared, loaded machine still measures fairly.
     for r in rows:
-        print(f'{r["name"]:34s} ground / Patchwork++ '
-              f'{r["ground_cpu"][0] / r["patchwork_cpu"][0]:.2f} (cpu, median); '
-              f'whole extraction / Patchwork++ {r["cpu"][0] / r["patchwork_cpu"][0]:.2f}')
+        print(f'{r["name"]:34s} ground / Patchwork++ {r["ground_ratio"]:.2f} '
+              f'(cpu, median of per-revolution ratios); '
+              f'whole extraction / Patchwork++ {r["whole_ratio"]:.2f}')
     la = os.getloadavg()
     print(f'load average (1, 5, 15 min): {la[0]:.2f} {la[1]:.2f} {la[2]:.2f}')
     return 0
