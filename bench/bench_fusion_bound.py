@@ -39,7 +39,8 @@ seconds a visitor carried a name.
 
 Usage: python bench/bench_fusion_bound.py [--scenarios fixed_site backhoe_swing]
 [--seeds none 11 12] [--variants exact tracked tracked_level tracked_bias marg] [--llr 4.6]
-[--interval-s 1.0] [--antennas 1]
+[--interval-s 1.0] [--antennas 1] [--tags-per-worker 1]  (default: every tag of
+config/workers.yaml, two per worker)
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ from ros_cw_safety.sim import beacons as B
 from scipy.optimize import linear_sum_assignment
 
 sys.path.insert(0, str(Path(__file__).parent))
-from bench_fusion_sim import T0_NS, streams  # noqa: E402
+from bench_fusion_sim import T0_NS, registry_path, streams  # noqa: E402
 
 _NEG = -1e9
 FREE_MU_DB, FREE_SIGMA_DB = -24.0, 8.0
@@ -65,8 +66,14 @@ LEVEL_SIGMA_DB = 7.0
 U_GRID = np.linspace(0.0, 1.0, 9)
 
 
-def sightings(name: str, seed: int | None, interval_s: float, antennas: int) -> list[tuple]:
-    """(t_s, worker_id, rssi - tx, per-person (mean without body loss, blocking) or None)."""
+def sightings(name: str, seed: int | None, interval_s: float, antennas: int,
+              registry: Path | None = None) -> list[tuple]:
+    """
+    (t_s, worker_id, rssi - tx, per-person (mean without body loss, blocking) or None).
+
+    Every tag a worker carries (the registry's) is a sighting of that worker; the oracle's
+    per-person channel puts the tag in its own pocket of each hypothesised person.
+    """
     scn = load_scenario(name)
     scn = dataclasses.replace(scn, beacons=dataclasses.replace(scn.beacons, interval_s=interval_s))
     receivers = [(None, scn)]
@@ -76,24 +83,26 @@ def sightings(name: str, seed: int | None, interval_s: float, antennas: int) -> 
     out = []
     for k, s in receivers:
         sd = (scn.seed if seed is None else seed) + (0 if k is None else 1000 * k)
-        sim = Simulator(s, seed=sd, t0_ns=T0_NS)
-        addr = {tag.address: wid for wid, tag in sim.tags.items()}
+        sim = Simulator(s, seed=sd, t0_ns=T0_NS, registry=registry)
+        addr = {tag.address: tag for tags in sim.worker_tags.values() for tag in tags}
         for a in sim.advertisements(0.0, sim.n_revolutions() * sim.revolution_s):
             t = (a['stamp_ns'] - T0_NS) * 1e-9
             rx = sim._receiver_at(t)
+            tag = addr[a['address']]
             per = []
             for wm in sim.scene.workers:
                 present, xy, heading, posture, _ = wm.at(t)
                 if not present:
                     per.append(None)
                     continue
+                txy = B.pocket_xy(xy, heading, tag.pocket)
                 z = float(s.terrain_height(xy[0], xy[1]))
-                pocket = np.array([xy[0], xy[1], z + (0.6 if posture in (
+                pocket = np.array([txy[0], txy[1], z + (0.6 if posture in (
                     'crouching', 'sitting') else 1.15 * wm.spec.height_m / 1.75)])
                 d = max(float(np.linalg.norm(pocket - rx)), 0.1)
                 per.append((-10.0 * s.beacons.path_loss_exponent * math.log10(d),
-                            B.blocking(heading, pocket[:2], rx[:2])))
-            out.append((t, addr[a['address']], a['rssi'] - a['tx_power'], per))
+                            B.blocking(B.tag_facing(heading, tag.pocket), pocket[:2], rx[:2])))
+            out.append((t, tag.worker_id, a['rssi'] - a['tx_power'], per))
     out.sort(key=lambda x: x[0])
     return out, scn.beacons
 
@@ -230,6 +239,8 @@ def main() -> int:
     p.add_argument('--coast-s', type=float, default=3.0,
                    help="occlusion hold of the tracks (the tracker's occlusion_hold_s)")
     p.add_argument('--vis-every', type=int, default=5)
+    p.add_argument('--tags-per-worker', type=int, default=None,
+                   help="keep each worker's first N tags of config/workers.yaml (default: all)")
     p.add_argument('--verbose', action='store_true')
     a = p.parse_args()
     for name in a.scenarios:
@@ -237,7 +248,8 @@ def main() -> int:
         for sd in a.seeds:
             seed = None if sd == 'none' else int(sd)
             data = streams(name, seed, a.vis_every, True)
-            per_seed.append((sd, data, *sightings(name, seed, a.interval_s, a.antennas)))
+            per_seed.append((sd, data, *sightings(name, seed, a.interval_s, a.antennas,
+                                                  registry_path(a.tags_per_worker))))
         for variant in a.variants:
             for llr in a.llr:
                 accs, precs, ttfcs, named = [], [], [], 0.0

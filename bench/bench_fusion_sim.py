@@ -16,10 +16,11 @@ untagged person carried a worker's name.
 
 Usage: python bench/bench_fusion_sim.py [--scenarios fixed_site backhoe_swing crowded]
 [--seeds 0 1] (seed None = the scenario's own). Visibility casting is slow (~0.13 s per
-revolution), so the streams are cached in $TMPDIR/cw_fusion_sim, keyed by the scenario file and the
-simulator's code (``--no-cache`` to recompute). ``--interval-s 0.5``: the same paths with tags
-advertising twice as often, about the paper's two tags per worker (the simulator's shadowing is
-independent per advertisement).
+revolution), so the revolutions are cached in $TMPDIR/cw_fusion_sim, keyed by the scenario file
+and the simulator's code (``--no-cache`` to recompute); the advertisements are made afresh.
+The worker registry is config/workers.yaml (two tags per worker, as in the companion paper);
+``--tags-per-worker 1`` keeps each worker's first tag only (the same paths, the first tag's
+advertisements unchanged), ``--interval-s 0.5`` makes the tags advertise at another interval.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 from ros_cw_safety import contract
 from ros_cw_safety.ble.ranging import RangingConfig
 from ros_cw_safety.ble.registry import WorkerRegistry
@@ -49,21 +51,44 @@ from sim_revolutions import cache_key  # noqa: E402
 T0_NS = 1_700_000_000 * 10**9
 
 
+def registry_path(tags_per_worker: int | None) -> Path:
+    """The shipped registry, or a copy keeping each worker's first ``tags_per_worker`` tags."""
+    shipped = config_dir() / 'workers.yaml'
+    if tags_per_worker is None:
+        return shipped
+    data = yaml.safe_load(shipped.read_text())
+    for w in data['workers']:
+        tags = w.pop('beacons', None) or [w.pop('beacon')]
+        w['beacons'] = tags[:tags_per_worker]
+    out = Path(tempfile.gettempdir()) / 'cw_fusion_sim' / f'workers_{tags_per_worker}tag.yaml'
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(yaml.safe_dump(data))
+    return out
+
+
 def streams(name: str, seed: int | None, vis_every: int, cache: bool,
-            interval_s: float | None = None) -> dict:
+            interval_s: float | None = None, registry: Path | None = None) -> dict:
     """Per-revolution worker truth + receiver position, and the advertisements."""
-    # keyed by the scenario file and the simulator's code too (sim_revolutions.cache_key): a
-    # changed simulator or scenario must not serve old streams
-    path = (Path(tempfile.gettempdir()) / 'cw_fusion_sim'
-            / f'{cache_key(name, seed)}_{seed}_{vis_every}'
-            f'{"" if interval_s is None else f"_iv{interval_s:g}"}.pkl')
-    if cache and path.exists():
-        return pickle.loads(path.read_bytes())
     scn = load_scenario(name)
     if interval_s is not None:  # what-if: another advertising interval, paths unchanged
         scn = dataclasses.replace(scn, beacons=dataclasses.replace(scn.beacons,
                                                                    interval_s=interval_s))
-    sim = Simulator(scn, seed=seed, t0_ns=T0_NS)
+    sim = Simulator(scn, seed=seed, t0_ns=T0_NS, registry=registry)
+    # keyed by the scenario file and the simulator's code too (sim_revolutions.cache_key): a
+    # changed simulator or scenario must not serve old revolutions
+    path = (Path(tempfile.gettempdir()) / 'cw_fusion_sim'
+            / f'{cache_key(name, seed)}_{seed}_{vis_every}_revs.pkl')
+    revs = pickle.loads(path.read_bytes()) if cache and path.exists() else None
+    if revs is None:
+        revs = _revolutions(sim, vis_every)
+        if cache:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(pickle.dumps(revs))
+    return {'revs': revs, 'adverts': sim.advertisements(0.0, sim.n_revolutions()
+                                                        * sim.revolution_s)}
+
+
+def _revolutions(sim: Simulator, vis_every: int) -> list:
     n = sim.n_revolutions()
     revs = []
     visible: dict[str, bool] = {}
@@ -80,18 +105,14 @@ def streams(name: str, seed: int | None, vis_every: int, cache: bool,
                      [(o['object_id'], o['worker_id'], o['beacon'], o['x_m'], o['y_m'],
                        visible.get(o['object_id'], False))
                       for o in rec['objects'] if o['class'] == 'worker']))
-    out = {'revs': revs, 'adverts': sim.advertisements(0.0, n * sim.revolution_s)}
-    if cache:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(pickle.dumps(out))
-    return out
+    return revs
 
 
 def run(data: dict, cfg: FusionConfig, coast_s: float, track_sigma_m: float,
-        seed: int) -> dict:
+        seed: int, registry_file: Path | None = None) -> dict:
     """Drive fusion through one stream; scorecard-like numbers."""
     rng = np.random.default_rng(seed)
-    registry = WorkerRegistry.load(config_dir() / 'workers.yaml')
+    registry = WorkerRegistry.load(registry_file or config_dir() / 'workers.yaml')
     scanner = SightingProcessor(registry, RangingConfig())
     fusion = IdentityFusion(cfg, registry)
     adverts = data['adverts']
@@ -162,8 +183,9 @@ def main() -> int:
                    help="simulator seeds ('none': the scenario's own)")
     p.add_argument('--vis-every', type=int, default=5, help='cast visibility every N revs')
     p.add_argument('--interval-s', type=float, default=None,
-                   help="what-if advertising interval (scenario's own: 1.0 s); 0.5 is about "
-                        "the paper's two tags per worker (independent shadowing per advert)")
+                   help="what-if advertising interval (scenario's own: 1.0 s)")
+    p.add_argument('--tags-per-worker', type=int, default=None,
+                   help="keep each worker's first N tags of config/workers.yaml (default: all)")
     p.add_argument('--coast-s', type=float, default=3.0,
                    help="occlusion hold of the tracks (the tracker's occlusion_hold_s)")
     p.add_argument('--track-sigma-m', type=float, default=0.05)
@@ -174,12 +196,13 @@ def main() -> int:
     args = p.parse_args()
     cfg = FusionConfig(**{k: _parse(getattr(FusionConfig(), k), v) for k, v in (
         kv.split('=', 1) for kv in args.set)})
+    reg = registry_path(args.tags_per_worker)
     for name in args.scenarios:
         accs, seen, precs, ttfcs, flips, named, never, ms = [], [], [], [], 0, 0.0, [], []
         for sd in args.seeds:
             seed = None if sd == 'none' else int(sd)
-            data = streams(name, seed, args.vis_every, not args.no_cache, args.interval_s)
-            r = run(data, cfg, args.coast_s, args.track_sigma_m, seed or 0)
+            data = streams(name, seed, args.vis_every, not args.no_cache, args.interval_s, reg)
+            r = run(data, cfg, args.coast_s, args.track_sigma_m, seed or 0, reg)
             accs.append(r['accuracy'])
             seen.append(r['accuracy_after_first_seen'])
             precs.append(r['precision'])

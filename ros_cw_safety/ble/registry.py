@@ -1,5 +1,5 @@
 """
-The worker registry: which iBeacon each worker carries (config/workers.yaml).
+The worker registry: which iBeacon(s) each worker carries (config/workers.yaml).
 
 .. code-block:: yaml
 
@@ -8,9 +8,17 @@ The worker registry: which iBeacon each worker carries (config/workers.yaml).
         name: Tanaka             # shown to the operator
         role: banksman           # optional
         beacon: {uuid: 6f1c2a10-..., major: 100, minor: 1, tx_power_dbm: -61.0}
+      - worker_id: w2            # several tags (the paper: two, one in each front pocket)
+        name: Suzuki
+        beacons:
+          - {uuid: 6f1c2a10-..., major: 100, minor: 2}
+          - {uuid: 6f1c2a10-..., major: 101, minor: 2, tx_power_dbm: -65.0}
 
-``tx_power_dbm`` (optional) is the beacon's calibrated RSSI at 1 m; without it the ranging
-uses the beacon's own measured power or the configured default (the paper's -63 dBm).
+A worker gives ``beacon`` (one) or ``beacons`` (a list, one or more), not both. The first
+beacon is the worker's *primary* one: the id the fusion reports the worker under. A beacon
+belongs to one worker only. ``tx_power_dbm`` (optional, per beacon) is the beacon's calibrated
+RSSI at 1 m; without it the ranging uses the beacon's own measured power or the configured
+default (the paper's -63 dBm).
 """
 
 from __future__ import annotations
@@ -26,8 +34,28 @@ from ros_cw_safety.errors import ConfigError
 
 
 @dataclass(frozen=True)
+class Beacon:
+    """One registered iBeacon (uuid/major/minor) and its optional calibration."""
+
+    uuid: str
+    major: int
+    minor: int
+    tx_power_dbm: float | None = None
+
+    @property
+    def key(self) -> str:
+        """The contract's beacon id '<uuid>/<major>/<minor>'."""
+        return beacon_key(self.uuid, self.major, self.minor)
+
+
+@dataclass(frozen=True)
 class Worker:
-    """One registered worker and the beacon they carry."""
+    """
+    One registered worker and the beacon(s) they carry.
+
+    ``uuid``/``major``/``minor``/``tx_power_dbm`` are the primary (first) beacon's;
+    ``more_beacons`` the others, in registry order.
+    """
 
     worker_id: str
     name: str
@@ -36,21 +64,47 @@ class Worker:
     major: int
     minor: int
     tx_power_dbm: float | None = None
+    more_beacons: tuple[Beacon, ...] = ()
 
     @property
     def beacon(self) -> str:
-        """The contract's beacon id '<uuid>/<major>/<minor>'."""
+        """The primary beacon's contract id '<uuid>/<major>/<minor>'."""
         return beacon_key(self.uuid, self.major, self.minor)
 
+    @property
+    def beacons(self) -> tuple[Beacon, ...]:
+        """Every beacon of the worker, the primary one first."""
+        return (Beacon(self.uuid, self.major, self.minor, self.tx_power_dbm),
+                *self.more_beacons)
 
-_WORKER_KEYS = {'worker_id', 'name', 'role', 'beacon'}
+
+_WORKER_KEYS = {'worker_id', 'name', 'role', 'beacon', 'beacons'}
 _BEACON_KEYS = {'uuid', 'major', 'minor', 'tx_power_dbm'}
 
 
 def _u16(where: str, key: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= 0xFFFF:
-        raise ConfigError(f'{where}.beacon.{key}: expected an integer 0..65535, got {value!r}')
+        raise ConfigError(f'{where}.{key}: expected an integer 0..65535, got {value!r}')
     return value
+
+
+def _beacon(where: str, b: Any) -> Beacon:
+    if not isinstance(b, dict):
+        raise ConfigError(f'{where}: expected a mapping with uuid, major, minor')
+    unknown = sorted(set(b) - _BEACON_KEYS)
+    if unknown:
+        raise ConfigError(f'{where}.{unknown[0]}: unknown key')
+    try:
+        uid = str(uuid_mod.UUID(str(b.get('uuid'))))
+    except ValueError as err:
+        raise ConfigError(f'{where}.uuid: not a UUID: {b.get("uuid")!r}') from err
+    tx = b.get('tx_power_dbm')
+    if tx is not None:
+        if isinstance(tx, bool) or not isinstance(tx, (int, float)) or not -120 <= tx <= 20:
+            raise ConfigError(f'{where}.tx_power_dbm: expected -120..20 dBm, got {tx!r}')
+        tx = float(tx)
+    return Beacon(uid, _u16(where, 'major', b.get('major')), _u16(where, 'minor', b.get('minor')),
+                  tx)
 
 
 def _worker(where: str, item: Any) -> Worker:
@@ -65,37 +119,40 @@ def _worker(where: str, item: Any) -> Worker:
     role = item.get('role', '')
     if not isinstance(role, str):
         raise ConfigError(f'{where}.role: expected a string')
-    b = item.get('beacon')
-    if not isinstance(b, dict):
-        raise ConfigError(f'{where}.beacon: expected a mapping with uuid, major, minor')
-    unknown = sorted(set(b) - _BEACON_KEYS)
-    if unknown:
-        raise ConfigError(f'{where}.beacon.{unknown[0]}: unknown key')
-    try:
-        uid = str(uuid_mod.UUID(str(b.get('uuid'))))
-    except ValueError as err:
-        raise ConfigError(f'{where}.beacon.uuid: not a UUID: {b.get("uuid")!r}') from err
-    tx = b.get('tx_power_dbm')
-    if tx is not None:
-        if isinstance(tx, bool) or not isinstance(tx, (int, float)) or not -120 <= tx <= 20:
-            raise ConfigError(f'{where}.beacon.tx_power_dbm: expected -120..20 dBm, got {tx!r}')
-        tx = float(tx)
-    return Worker(item['worker_id'], item['name'], role, uid,
-                  _u16(where, 'major', b.get('major')), _u16(where, 'minor', b.get('minor')), tx)
+    if ('beacon' in item) == ('beacons' in item):
+        raise ConfigError(f'{where}: expected "beacon" (one) or "beacons" (a list), '
+                          'not both or neither')
+    if 'beacon' in item:
+        beacons = [_beacon(f'{where}.beacon', item['beacon'])]
+    else:
+        items = item['beacons']
+        if not isinstance(items, list) or not items:
+            raise ConfigError(f'{where}.beacons: expected a non-empty list of beacons')
+        beacons = [_beacon(f'{where}.beacons[{i}]', b) for i, b in enumerate(items)]
+    first = beacons[0]
+    return Worker(item['worker_id'], item['name'], role, first.uuid, first.major, first.minor,
+                  first.tx_power_dbm, tuple(beacons[1:]))
 
 
 class WorkerRegistry:
-    """Beacon id -> worker lookup."""
+    """Beacon id -> worker lookup (a worker may carry several beacons)."""
 
     def __init__(self, workers: Iterable[Worker] = ()) -> None:
         self._by_beacon: dict[str, Worker] = {}
+        self._beacon: dict[str, Beacon] = {}
         self._by_id: dict[str, Worker] = {}
         for w in workers:
-            if w.beacon in self._by_beacon:
-                raise ConfigError(f'workers: beacon {w.beacon} is registered twice')
             if w.worker_id in self._by_id:
                 raise ConfigError(f'workers: worker_id {w.worker_id!r} is registered twice')
-            self._by_beacon[w.beacon] = w
+            for b in w.beacons:
+                other = self._by_beacon.get(b.key)
+                if other is not None:
+                    # one tag, two people: its sightings would name either of them
+                    whom = (f'worker {w.worker_id!r}' if other is w else
+                            f'workers {other.worker_id!r} and {w.worker_id!r}')
+                    raise ConfigError(f'workers: beacon {b.key} is registered twice ({whom})')
+                self._by_beacon[b.key] = w
+                self._beacon[b.key] = b
             self._by_id[w.worker_id] = w
 
     @classmethod
@@ -122,12 +179,17 @@ class WorkerRegistry:
         """The worker carrying ``beacon`` ('<uuid>/<major>/<minor>'), or None."""
         return self._by_beacon.get(beacon)
 
+    def beacon(self, beacon: str) -> Beacon | None:
+        """The registered beacon ``beacon`` (its calibration), or None."""
+        return self._beacon.get(beacon)
+
     def by_worker_id(self, worker_id: str) -> Worker | None:
         """The worker with this id, or None."""
         return self._by_id.get(worker_id)
 
     def __iter__(self):  # noqa: ANN204 - iterator of Worker
-        return iter(self._by_beacon.values())
+        return iter(self._by_id.values())
 
     def __len__(self) -> int:
-        return len(self._by_beacon)
+        """Number of workers (not beacons)."""
+        return len(self._by_id)

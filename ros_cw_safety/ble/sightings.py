@@ -99,8 +99,9 @@ class SightingProcessor:
             self.counters['unknown_beacon'] += 1
             if not self.report_unknown:
                 return None
-        tx = self.ranger.tx_power(worker.tx_power_dbm if worker else None,
-                                  b.measured_power_dbm)
+        # the calibration is the beacon's own (a worker's tags may differ)
+        reg = self.registry.beacon(b.key)
+        tx = self.ranger.tx_power(reg.tx_power_dbm if reg else None, b.measured_power_dbm)
         rng = self.ranger.add(b.key, stamp_ns, rssi_dbm, tx)
         s = Sighting(b.uuid, b.major, b.minor, address, int(rssi_dbm), rng.smoothed_rssi_dbm,
                      rng.tx_power_dbm, rng.distance_m, worker.worker_id if worker else '',

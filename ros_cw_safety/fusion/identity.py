@@ -51,6 +51,7 @@ reported too (worker occluded or out of the LiDAR's view).
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -84,6 +85,11 @@ class FusionConfig:
     body_loss_db: float = field(default=8.0, metadata=meta(
         'Body blocking of a tag worn in a front pocket when the worker faces away from the '
         'antenna (0: not modelled).', min=0.0, max=30.0))
+    pocket_facing_deg: float = field(default=45.0, metadata=meta(
+        'A worker with two tags wears one in each front pocket, facing this far outwards '
+        'of his heading: the body shadows the one on the side away from the antenna '
+        '(which tag is in which pocket is fitted). 0: both modelled as one tag in front.',
+        min=0.0, max=90.0))
     walking_speed_mps: float = field(default=0.4, metadata=meta(
         'A track this fast is walking: its heading tells whether the body blocks the tag.',
         min=0.05))
@@ -271,14 +277,29 @@ class PairScore:
 
 
 class _BeaconSeries:
-    __slots__ = ('t', 'rss', 'tx', 'distance_m', 'worker')
+    """A worker's sightings, all of his tags merged in time order (``tag``: which one)."""
+
+    __slots__ = ('t', 'rss', 'tx', 'tag', 'distance_m', 'worker')
 
     def __init__(self, worker: Worker | None) -> None:
         self.t: deque[int] = deque()
         self.rss: deque[float] = deque()
         self.tx: deque[float] = deque()
+        self.tag: deque[int] = deque()
         self.distance_m = math.nan
         self.worker = worker
+
+    def add(self, stamp_ns: int, rss: float, tx: float, tag: int) -> None:
+        """Append a sighting; one older than the last (another tag's, late) is put in order."""
+        if not self.t or stamp_ns >= self.t[-1]:
+            i = len(self.t)
+        else:
+            i = bisect_right(self.t, stamp_ns)
+        for q, v in ((self.t, stamp_ns), (self.rss, rss), (self.tx, tx), (self.tag, tag)):
+            if i == len(q):
+                q.append(v)
+            else:
+                q.insert(i, v)
 
 
 class _TrackSeries:
@@ -351,6 +372,9 @@ class IdentityFusion:
         """
         Add one sighting (raw RSSI and the TxPower it was ranged with).
 
+        A registered worker's beacons all feed one series, kept under his primary beacon
+        (:attr:`Worker.beacon`): every tag he carries is evidence about the same person, and a
+        worker whose one tag is lost or shadowed is still heard through the other.
         Returns False (counted) for a beacon that is not fused (unknown, not configured).
         """
         worker = self.registry.lookup(beacon)
@@ -360,12 +384,14 @@ class IdentityFusion:
         if not (math.isfinite(rssi_dbm) and math.isfinite(tx_power_dbm)):
             self.counters['sightings_unfused'] += 1
             return False
-        s = self._beacons.get(beacon)
+        key, tag = beacon, 0
+        if worker is not None:
+            key = worker.beacon
+            tag = next(i for i, b in enumerate(worker.beacons) if b.key == beacon)
+        s = self._beacons.get(key)
         if s is None:
-            s = self._beacons[beacon] = _BeaconSeries(worker)
-        s.t.append(int(stamp_ns))
-        s.rss.append(float(rssi_dbm))
-        s.tx.append(float(tx_power_dbm))
+            s = self._beacons[key] = _BeaconSeries(worker)
+        s.add(int(stamp_ns), float(rssi_dbm), float(tx_power_dbm), tag)
         s.distance_m = distance_m
         self.counters['sightings'] += 1
         if self._last_sighting_ns is None or stamp_ns > self._last_sighting_ns:
@@ -421,6 +447,7 @@ class IdentityFusion:
                 s.t.popleft()
                 s.rss.popleft()
                 s.tx.popleft()
+                s.tag.popleft()
             if not s.t:
                 del self._beacons[key]
                 self._base_memo.pop(key, None)
@@ -430,13 +457,27 @@ class IdentityFusion:
         t = np.fromiter(s.t, np.int64, len(s.t))
         keep = (t >= stamp_ns - int(self.cfg.window_s * 1e9)) & (t <= stamp_ns)
         return (t[keep], np.fromiter(s.rss, float, len(s.rss))[keep],
-                np.fromiter(s.tx, float, len(s.tx))[keep])
+                np.fromiter(s.tx, float, len(s.tx))[keep],
+                np.fromiter(s.tag, np.int64, len(s.tag))[keep])
 
-    def _weights(self, t: np.ndarray) -> np.ndarray:
-        """Evidence weight per sighting: one closer than decorrelation_s counts less."""
+    def _weights(self, t: np.ndarray, tag: np.ndarray | None = None) -> np.ndarray:
+        """
+        Evidence weight per sighting: one closer than decorrelation_s counts less.
+
+        Closer to the previous sighting *of the same tag*: two tags are two radios at two
+        places on the body (own advertising instants, own multipath fading), so a sighting
+        of each at once is two pieces of evidence.
+        """
         w = np.ones(t.size)
-        if t.size > 1:
+        if t.size < 2:
+            return w
+        if tag is None or not tag.any():
             w[1:] = np.minimum(np.diff(t) * 1e-9 / self.cfg.decorrelation_s, 1.0)
+            return w
+        for k in np.unique(tag):
+            i = np.flatnonzero(tag == k)
+            if i.size > 1:
+                w[i[1:]] = np.minimum(np.diff(t[i]) * 1e-9 / self.cfg.decorrelation_s, 1.0)
         return w
 
     def expected_loss_db(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -459,6 +500,31 @@ class IdentityFusion:
         value (0.5 before any walking).
         """
         cfg = self.cfg
+        loss, m = self._motion(tt, xy, t)
+        if m is None:
+            return loss, np.zeros_like(loss), np.ones(loss.shape, bool)
+        vx, vy, dx, dy, speed = m
+        to_rx = np.hypot(dx, dy)
+        cos_off = (vx * dx + vy * dy) / np.maximum(speed * to_rx, 1e-9)
+        off = np.arccos(np.clip(cos_off, -1.0, 1.0))
+        u = np.clip((off - math.pi / 3) / (math.pi / 3), 0.0, 1.0)
+        walking = speed >= cfg.walking_speed_mps
+        blocked = np.where(walking, u * u * (3 - 2 * u), 0.5)
+        # A worker who stopped most likely still faces the way they walked (until they walk
+        # again); the relative bearing is kept, so the swinging antenna is accounted for.
+        last = np.maximum.accumulate(np.where(walking, np.arange(t.size), -1))
+        stopped = ~walking & (last >= 0)
+        blocked[stopped] = blocked[last[stopped]]
+        return loss, blocked, walking
+
+    def _motion(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray
+                ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """
+        (path loss dB, (velocity x, y, track-to-antenna x, y, speed) or None) at times ``t``.
+
+        None without body loss modelled.
+        """
+        cfg = self.cfg
         tf, ts = tt.astype(float), t.astype(float)
         x, y = np.interp(ts, tf, xy[:, 0]), np.interp(ts, tf, xy[:, 1])
         ax, ay = np.interp(ts, tf, xy[:, 2]), np.interp(ts, tf, xy[:, 3])
@@ -466,34 +532,61 @@ class IdentityFusion:
         d = np.sqrt((x - ax) ** 2 + (y - ay) ** 2 + dz * dz)
         loss = 10.0 * cfg.path_loss_exponent * np.log10(np.maximum(d, 0.1))
         if cfg.body_loss_db <= 0.0:
-            return loss, np.zeros_like(loss), np.ones(loss.shape, bool)
+            return loss, None
         h = 0.5 * cfg.heading_window_s * 1e9
         lo, hi = np.maximum(ts - h, tf[0]), np.minimum(ts + h, tf[-1])
         span = np.maximum((hi - lo) * 1e-9, 1e-3)
         vx = (np.interp(hi, tf, xy[:, 0]) - np.interp(lo, tf, xy[:, 0])) / span
         vy = (np.interp(hi, tf, xy[:, 1]) - np.interp(lo, tf, xy[:, 1])) / span
-        speed = np.hypot(vx, vy)
-        to_rx = np.hypot(ax - x, ay - y)
-        cos_off = (vx * (ax - x) + vy * (ay - y)) / np.maximum(speed * to_rx, 1e-9)
-        off = np.arccos(np.clip(cos_off, -1.0, 1.0))
-        u = np.clip((off - math.pi / 3) / (math.pi / 3), 0.0, 1.0)
+        return loss, (vx, vy, ax - x, ay - y, np.hypot(vx, vy))
+
+    def pocket_blocking(self, tt: np.ndarray, xy: np.ndarray, t: np.ndarray,
+                        tag: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        (path loss dB, body blocking (rows, n), walking mask) of a worker's side-pocket tags.
+
+        A worker with two tags wears one in each front pocket, each facing
+        ``pocket_facing_deg`` outwards: with the antenna on his left the body shadows the
+        right tag and not the left, and the other way round once he turns. Which tag is in
+        which pocket is not known (nor fixed from day to day): one row per assignment (tag 0
+        left, or right), tags past the second in front. Standing before any walking in the
+        window, the facing is unknown too: those sightings take each of four facings to the
+        antenna (towards, left side, right side, away), every combination a row.
+        """
+        cfg = self.cfg
+        loss, (vx, vy, dx, dy, speed) = self._motion(tt, xy, t)
         walking = speed >= cfg.walking_speed_mps
-        blocked = np.where(walking, u * u * (3 - 2 * u), 0.5)
-        # A worker who stopped most likely still faces the way they walked (until they walk
-        # again); the relative bearing is kept, so the swinging antenna is accounted for.
-        last = np.maximum.accumulate(np.where(walking, np.arange(ts.size), -1))
-        stopped = ~walking & (last >= 0)
-        blocked[stopped] = blocked[last[stopped]]
-        return loss, blocked, walking
+        # bearing of the antenna off the walking direction, signed (left: positive); a
+        # worker who stopped keeps the last walking one
+        rel = np.arctan2(vx * dy - vy * dx, vx * dx + vy * dy)
+        last = np.maximum.accumulate(np.where(walking, np.arange(t.size), -1))
+        pre = last < 0
+        rel = np.where(pre, 0.0, rel[np.maximum(last, 0)])
+        turn = math.radians(cfg.pocket_facing_deg)
+
+        def smooth(off: np.ndarray) -> np.ndarray:
+            u = np.clip((np.abs(off) - math.pi / 3) / (math.pi / 3), 0.0, 1.0)
+            return u * u * (3 - 2 * u)
+
+        rows = []
+        for side in (1.0, -1.0):
+            facing = np.where(tag == 0, side * turn, np.where(tag == 1, -side * turn, 0.0))
+            known = smooth(np.remainder(rel - facing + math.pi, 2 * math.pi) - math.pi)
+            for phi in ((0.0, 0.5 * math.pi, -0.5 * math.pi, math.pi) if pre.any() else (0.0,)):
+                rows.append(np.where(pre, smooth(np.remainder(
+                    phi - facing + math.pi, 2 * math.pi) - math.pi), known))
+        return loss, np.array(rows), walking
 
     def score(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
               track: _TrackSeries, prior: tuple[float, float] | None = None,
-              base: tuple[np.ndarray, np.ndarray] | None = None) -> PairScore | None:
+              base: tuple[np.ndarray, np.ndarray] | None = None,
+              tag: np.ndarray | None = None) -> PairScore | None:
         """
         Fit of a beacon window to a track; None without enough co-observation.
 
         ``base``: (weight, "not tracked" cost) per sighting of ``t`` from the beacon's
-        whole-window fit (:meth:`free_baseline`); without it the pair's own span is fitted.
+        whole-window fit (:meth:`free_baseline`); without it the pair's own span is fitted
+        (``tag``: which of the worker's tags each sighting is, for the evidence weights).
         """
         cfg = self.cfg
         tt, xy = track.arrays()
@@ -510,10 +603,16 @@ class IdentityFusion:
         t_ok = t_in[ok]
         if (t_ok[-1] - t_ok[0]) * 1e-9 < cfg.min_overlap_s:
             return None
-        loss, blocked, walking = self.channel(tt, xy, t_ok)
+        tag_ok = None if tag is None else tag[inside][ok]
+        pockets = (tag_ok is not None and bool(tag_ok.any()) and cfg.body_loss_db > 0.0
+                   and cfg.pocket_facing_deg > 0.0)
+        if pockets:
+            loss, rows, walking = self.pocket_blocking(tt, xy, t_ok, tag_ok)
+        else:
+            loss, blocked, walking = self.channel(tt, xy, t_ok)
         level = rss[inside][ok] - tx[inside][ok]
         r0 = level + loss  # residual before body loss
-        w = self._weights(t_ok) if base is None else base[0][inside][ok]
+        w = self._weights(t_ok, tag_ok) if base is None else base[0][inside][ok]
         # The track hypothesis: residuals around a tag bias with the learned (or default)
         # prior; the alternative "not tracked": the beacon's own level, constant, anywhere on
         # the site. A track wins by predicting the level and, above all, the trend.
@@ -525,7 +624,14 @@ class IdentityFusion:
         # level no facing gives): the best-fitting facing of the three.
         pre = ~walking & (np.maximum.accumulate(
             np.where(walking, np.arange(walking.size), -1)) < 0)
-        if pre.any() and cfg.body_loss_db > 0.0:
+        if pockets:
+            # every pocket assignment x facing in one batched fit: the best one
+            bias, c_track, mean_loss = self._robust_fit(r0 + cfg.body_loss_db * rows, w, mu,
+                                                         sigma_b)
+            k = int(np.argmin(c_track))
+            bias, c_track, mean_loss = float(bias[k]), float(c_track[k]), float(mean_loss[k])
+            blocked = rows[k]
+        elif pre.any() and cfg.body_loss_db > 0.0:
             # The three facings fitted in one batched call (one row each); the first best
             # wins a tie, as a loop over them would.
             r = np.where(pre, np.array(_FACINGS)[:, None], blocked)
@@ -545,7 +651,8 @@ class IdentityFusion:
 
     def _cached_score(self, key: str, tid: int, t: np.ndarray, rss: np.ndarray,
                       tx: np.ndarray, prior: tuple[float, float] | None,
-                      base: tuple[np.ndarray, np.ndarray] | None = None) -> PairScore | None:
+                      base: tuple[np.ndarray, np.ndarray] | None = None,
+                      tag: np.ndarray | None = None) -> PairScore | None:
         """
         :meth:`score`, reused while neither the window nor the prior changed.
 
@@ -560,14 +667,15 @@ class IdentityFusion:
         hit = self._score_cache.get((key, tid))
         if hit is not None and hit[0] == k:
             return hit[1]
-        sc = self.score(t, rss, tx, track, prior, base)
+        sc = self.score(t, rss, tx, track, prior, base, tag)
         if tt[-1] >= t[-1] + 0.5 * self.cfg.heading_window_s * 1e9:
             self._score_cache[(key, tid)] = (k, sc)
         return sc
 
     def _ghost_chain(self, key: str, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
                      t_cut: int, prior: tuple[float, float] | None,
-                     base: tuple[np.ndarray, np.ndarray] | None = None) -> float:
+                     base: tuple[np.ndarray, np.ndarray] | None = None,
+                     tag: np.ndarray | None = None) -> float:
         """
         Best explanation by ended tracks of a beacon's sightings before ``t_cut``.
 
@@ -586,13 +694,14 @@ class IdentityFusion:
         if c is None:
             c = self._chain_memo_prev.get(mk)
             if c is None:
-                c = self._ghost_chain_fit(key, t, rss, tx, t_cut, prior, base)
+                c = self._ghost_chain_fit(key, t, rss, tx, t_cut, prior, base, tag)
             self._chain_memo[mk] = c
         return c
 
     def _ghost_chain_fit(self, key: str, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
                          t_cut: int, prior: tuple[float, float] | None,
-                         base: tuple[np.ndarray, np.ndarray] | None) -> float:
+                         base: tuple[np.ndarray, np.ndarray] | None,
+                         tag: np.ndarray | None = None) -> float:
         cfg = self.cfg
         segs = []
         for gid, g in self._ghosts.items():
@@ -611,7 +720,8 @@ class IdentityFusion:
                 sc = cache[k]
             else:
                 sc = self.score(ts, rss[sel], tx[sel], g, prior,
-                                None if base is None else (base[0][sel], base[1][sel]))
+                                None if base is None else (base[0][sel], base[1][sel]),
+                                None if tag is None else tag[sel])
                 if len(cache) > 16:
                     cache.clear()
                 cache[k] = sc
@@ -632,26 +742,26 @@ class IdentityFusion:
             best[n + 1] = min(best[n], best[prev] + c)
         return best[-1]
 
-    def _cached_baseline(self, key: str, t: np.ndarray, rss: np.ndarray, tx: np.ndarray
-                         ) -> tuple[np.ndarray, np.ndarray]:
+    def _cached_baseline(self, key: str, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
+                         tag: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`free_baseline`, kept while the beacon's window is unchanged."""
         wk = (int(t[0]), int(t[-1]), int(t.size)) if t.size else ()
         hit = self._base_memo.get(key)
         if hit is not None and hit[0] == wk:
             return hit[1]
-        base = self.free_baseline(t, rss, tx)
+        base = self.free_baseline(t, rss, tx, tag)
         self._base_memo[key] = (wk, base)
         return base
 
-    def free_baseline(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray
-                      ) -> tuple[np.ndarray, np.ndarray]:
+    def free_baseline(self, t: np.ndarray, rss: np.ndarray, tx: np.ndarray,
+                      tag: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """
         (weight, "not tracked" cost in nats) per sighting of a beacon window.
 
         One fit of the whole window, its prior and Occam terms shared out by weight, so that
         every pair of the beacon is scored against the same baseline.
         """
-        w = self._weights(t)
+        w = self._weights(t, tag)
         if t.size == 0:
             return w, np.zeros(0)
         return w, self._fit_free(rss - tx, w, t, per_sample=True)
@@ -779,7 +889,7 @@ class IdentityFusion:
         trends = np.zeros((nb, nk))
         wins: list[tuple] = []
         for i, key in enumerate(live_beacons):
-            t, rss, tx = self._beacon_window(self._beacons[key], stamp_ns)
+            t, rss, tx, tag = self._beacon_window(self._beacons[key], stamp_ns)
             lost = self._lost.get(key)
             handing_off = any(self._handoff.get((key, tid), 0.0) > 0.0 for tid in cand_tracks)
             # The worker of a lost track is most likely still there, unseen -- unless a new
@@ -790,10 +900,11 @@ class IdentityFusion:
             if prior is not None:  # quantised: scores stay cached while it barely moves
                 prior = (round(prior[0], 1), float(min(round(prior[1]), cfg.bias_learning_s)))
             ghost_all = None
-            base = self._cached_baseline(key, t, rss, tx) if cfg.shared_free_baseline else None
-            wins.append((key, t, rss, tx, prior, base))
+            base = (self._cached_baseline(key, t, rss, tx, tag) if cfg.shared_free_baseline
+                    else None)
+            wins.append((key, t, rss, tx, prior, base, tag))
             for j, tid in enumerate(cand_tracks):
-                sc = self._cached_score(key, tid, t, rss, tx, prior, base)
+                sc = self._cached_score(key, tid, t, rss, tx, prior, base, tag)
                 if sc is None:
                     continue
                 c = self._remember(key, tid, sc.cost if sc.mean_loss <= cfg.max_cost
@@ -807,9 +918,9 @@ class IdentityFusion:
                     # the evidence this pair loses to the history (>= 0 up to noise).
                     if ghost_all is None:
                         ghost_all = self._ghost_chain(key, t, rss, tx, int(t[-1]) + 1, prior,
-                                                      base)
+                                                      base, tag)
                     born = int(self._tracks[tid].arrays()[0][0])
-                    c += self._ghost_chain(key, t, rss, tx, born, prior, base) - ghost_all
+                    c += self._ghost_chain(key, t, rss, tx, born, prior, base, tag) - ghost_all
                 biases[i, j] = sc.bias_db
                 trends[i, j] = sc.trend_db
                 pair_cost[i, j] = c
@@ -914,7 +1025,7 @@ class IdentityFusion:
 
     def _span_score(self, win: tuple, tid: int, lo: int, hi: int) -> PairScore | None:
         """A beacon window's fit to a track over the sightings in [lo, hi] only."""
-        key, t, rss, tx, prior, base = win
+        key, t, rss, tx, prior, base, tag = win
         sel = (t >= lo) & (t <= hi)
         if int(sel.sum()) < self.cfg.min_samples:
             return None
@@ -929,7 +1040,8 @@ class IdentityFusion:
         sc = self._span_memo_prev.get(k, False)
         if sc is False:
             sc = self.score(ts, rss[sel], tx[sel], track, prior,
-                            None if base is None else (base[0][sel], base[1][sel]))
+                            None if base is None else (base[0][sel], base[1][sel]),
+                            tag[sel])
         self._span_memo[k] = sc
         return sc
 

@@ -4,7 +4,9 @@ Synthetic worker/beacon/track series for testing and benchmarking identity fusio
 Workers walk on the site; the LiDAR tracker sees each as a track at 10 Hz (position noise,
 optional gaps and view exits); each tag's sightings arrive irregularly (advertising period
 plus the scanner's losses) with log-distance path loss, a per-tag calibration bias, Gaussian
-fading and occasional deep body-shadowing dips. :func:`run` drives :class:`IdentityFusion`
+fading and occasional deep body-shadowing dips. A person may carry two tags (left and right
+front pocket, as the simulator wears them: facing 45 degrees outwards), each heard on its own.
+:func:`run` drives :class:`IdentityFusion`
 through a scenario exactly as the node does and :func:`score` measures it like the
 scorecard (accuracy of matched track-time after 15 s of co-observation, time to the first
 correct label, label flips, untagged persons carrying a name).
@@ -18,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 from ros_cw_safety import contract
-from ros_cw_safety.ble.registry import Worker, WorkerRegistry
+from ros_cw_safety.ble.registry import Beacon, Worker, WorkerRegistry
 from ros_cw_safety.fusion.identity import FusionConfig, IdentityFusion, TrackObs
 
 UUID = '6f1c2a10-4b6e-4c3a-9a51-0d3e8f2b7c01'
@@ -36,6 +38,8 @@ class Person:
     bias_db: float = 0.0  # the tag's calibration error
     track_id: int = 0  # set by the scenario (a new id after each view gap)
     heading: float | None = None  # last walking direction (body blocking of the tag)
+    tags: int = 1  # 1: one tag in front; 2: left and right front pocket
+    silent_from_s: dict[int, float] = field(default_factory=dict)  # tag -> falls silent at
 
 
 @dataclass
@@ -64,13 +68,21 @@ class Scenario:
 
 def registry_for(people: list[Person]) -> WorkerRegistry:
     """A registry with one worker per tagged person (worker_id = person name)."""
-    return WorkerRegistry(Worker(p.name, p.name, 'labourer', UUID, 100, p.beacon_minor)
-                          for p in people if p.beacon_minor is not None)
+    return WorkerRegistry(
+        Worker(p.name, p.name, 'labourer', UUID, 100, p.beacon_minor,
+               more_beacons=tuple(Beacon(UUID, 100 + k, p.beacon_minor)
+                                  for k in range(1, p.tags)))
+        for p in people if p.beacon_minor is not None)
 
 
-def beacon_of(p: Person) -> str:
-    """The contract beacon id of a tagged person."""
-    return contract.beacon_key(UUID, 100, p.beacon_minor or 0)
+def beacon_of(p: Person, tag: int = 0) -> str:
+    """The contract beacon id of a tagged person's ``tag``-th tag (major 100 + tag)."""
+    return contract.beacon_key(UUID, 100 + tag, p.beacon_minor or 0)
+
+
+def _turn(p: Person, tag: int) -> float:
+    """Facing of the tag relative to the body (rad): side pockets face 45 degrees out."""
+    return 0.0 if p.tags == 1 or tag >= 2 else (math.pi / 4, -math.pi / 4)[tag]
 
 
 @dataclass
@@ -94,15 +106,17 @@ def run(sc: Scenario, cfg: FusionConfig | None = None, seed: int = 0) -> Trace:
     for p in sc.people:
         p.heading = None
     # Pre-draw each tag's sighting times.
-    sightings: list[tuple[float, Person]] = []
+    sightings: list[tuple[float, Person, int]] = []
     for p in sc.people:
         if p.beacon_minor is None:
             continue
-        t = rng.uniform(0, nz.advert_period_s)
-        while t < sc.duration_s:
-            if rng.random() > nz.loss_prob:
-                sightings.append((t, p))
-            t += nz.advert_period_s * rng.uniform(0.8, 1.2)
+        for tag in range(p.tags):
+            t = rng.uniform(0, nz.advert_period_s)
+            end = min(sc.duration_s, p.silent_from_s.get(tag, math.inf))
+            while t < end:
+                if rng.random() > nz.loss_prob:
+                    sightings.append((t, p, tag))
+                t += nz.advert_period_s * rng.uniform(0.8, 1.2)
     sightings.sort(key=lambda s: s[0])
     trace = Trace()
     next_id = 1
@@ -113,15 +127,16 @@ def run(sc: Scenario, cfg: FusionConfig | None = None, seed: int = 0) -> Trace:
         t = step * 0.1
         ant = sc.antenna(t)
         while k < len(sightings) and sightings[k][0] <= t:
-            ts, p = sightings[k]
+            ts, p, tag = sightings[k]
             x, y = p.path(ts)
             ax, ay = sc.antenna(ts)
             d = math.sqrt((x - ax) ** 2 + (y - ay) ** 2 + 1.5 ** 2)
             rssi = nz.tx_power_dbm - 20 * math.log10(d) + p.bias_db + rng.normal(
-                0, nz.rssi_sigma_db) - nz.body_loss_db * _blocked(p, ts, (ax, ay))
+                0, nz.rssi_sigma_db) - nz.body_loss_db * _blocked(p, ts, (ax, ay),
+                                                                  _turn(p, tag))
             if rng.random() < nz.shadow_prob:
                 rssi -= nz.shadow_db
-            fusion.add_sighting(beacon_of(p), t0_ns + int(ts * 1e9), round(rssi),
+            fusion.add_sighting(beacon_of(p, tag), t0_ns + int(ts * 1e9), round(rssi),
                                 nz.tx_power_dbm)
             k += 1
         tracks = []
@@ -146,9 +161,9 @@ def run(sc: Scenario, cfg: FusionConfig | None = None, seed: int = 0) -> Trace:
     return trace
 
 
-def _blocked(p: Person, t: float, antenna: tuple[float, float]) -> float:
+def _blocked(p: Person, t: float, antenna: tuple[float, float], turn: float = 0.0) -> float:
     """
-    Body blocking 0..1 of a person's tag (as the simulator models it).
+    Body blocking 0..1 of a person's tag facing ``turn`` off the heading (as the simulator).
 
     Heading: the walking direction, kept while standing (the last one, or facing the antenna
     before the first step).
@@ -160,7 +175,7 @@ def _blocked(p: Person, t: float, antenna: tuple[float, float]) -> float:
     if math.hypot(x1 - x0, y1 - y0) >= 0.3:
         p.heading = math.atan2(y1 - y0, x1 - x0)
     heading = to_rx if p.heading is None else p.heading
-    off = abs(math.remainder(to_rx - heading, 2 * math.pi))
+    off = abs(math.remainder(to_rx - heading - turn, 2 * math.pi))
     u = min(max((off - math.pi / 3) / (math.pi / 3), 0.0), 1.0)
     return u * u * (3 - 2 * u)
 
@@ -224,10 +239,11 @@ def _wander(rng: np.random.Generator, r_lo: float = 4.0, r_hi: float = 25.0) -> 
 
 
 def site(n_tagged: int = 4, n_untagged: int = 1, duration_s: float = 120.0,
-         seed: int = 0, swing: bool = False) -> Scenario:
+         seed: int = 0, swing: bool = False, tags: int = 1) -> Scenario:
     """Random wandering workers (+ untagged visitors); ``swing``: the antenna moves."""
     rng = np.random.default_rng(seed)
-    people = [Person(f'w{i + 1}', _wander(rng), i + 1, bias_db=float(rng.normal(0, 2.0)))
+    people = [Person(f'w{i + 1}', _wander(rng), i + 1, bias_db=float(rng.normal(0, 2.0)),
+                     tags=tags)
               for i in range(n_tagged)]
     people += [Person(f'visitor{i + 1}', _wander(rng), None) for i in range(n_untagged)]
     antenna = (lambda t: (1.5 * math.cos(0.3 * t), 1.5 * math.sin(0.3 * t))) if swing else (

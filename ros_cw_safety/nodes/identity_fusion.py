@@ -6,8 +6,9 @@ Subscribes ``tracks`` (one DiagnosticArray per revolution), ``ble/sightings`` an
 frame is a parameter). For every tracks message it calls
 :meth:`IdentityFusion.update` once and publishes ``identified_tracks``: the same statuses,
 same header, with IDENTITY_KEYS appended, plus one ``beacon/<uuid>/<major>/<minor>`` status
-per fused beacon that carries no track (keys worker_id, worker_name, distance_m, identity),
-and text labels on ``identity/markers``.
+per fused worker (his first beacon: all the tags he carries feed one identity) that carries
+no track (keys worker_id, worker_name, distance_m, identity), and text labels on
+``identity/markers``.
 """
 
 from __future__ import annotations

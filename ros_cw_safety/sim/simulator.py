@@ -77,7 +77,9 @@ class Simulator:
         self.caster = L.RayCaster(scenario)
         self.dual = scenario.sensor.return_mode == 'dual'
         reg_path = Path(registry) if registry else config_dir() / 'workers.yaml'
-        self.tags = B.load_tags(reg_path)
+        # every tag a worker carries (the registry may list several), and his first one
+        self.worker_tags = B.load_worker_tags(reg_path)
+        self.tags = {w: tags[0] for w, tags in self.worker_tags.items()}
         for w in scenario.workers:
             if w.worker_id and w.worker_id not in self.tags:
                 raise ScenarioError(
@@ -291,28 +293,40 @@ class Simulator:
             w = wm.spec
             if not w.worker_id:
                 continue
-            tag = self.tags[w.worker_id]
-            tx = tag.tx_power_dbm if tag.tx_power_dbm is not None else spec.tx_power_dbm
-            for t in B.advert_times(idx, t_a, t_b, spec, self.seed):
-                present, xy, heading, posture, _ = wm.at(float(t))
-                if not present:
-                    continue
-                z = float(self.scenario.terrain_height(xy[0], xy[1]))
-                pocket = np.array([xy[0], xy[1], z + (0.6 if posture in (
-                    'crouching', 'sitting') else 1.15 * w.height_m / 1.75)])
-                rx = self._receiver_at(float(t))
-                dist = float(np.linalg.norm(pocket - rx))
-                blk = B.blocking(heading, pocket[:2], rx[:2])
-                rng = np.random.default_rng([self.seed, 104729, idx, int(round(t * 1e6))])
-                rssi = float(B.rssi_model(np.array([dist]), tx, spec, np.array([blk]), rng)[0])
-                if rssi < B.SENSITIVITY_DBM:
-                    continue
-                out.append({
-                    'stamp_ns': self.stamp_ns(float(t)), 'address': tag.address,
-                    'rssi': int(round(rssi)), 'tx_power': int(round(tx)),
-                    'manufacturer_data': {str(B.APPLE_COMPANY_ID): tag.payload_hex(round(tx))},
-                })
+            for tag in self.worker_tags[w.worker_id]:
+                out += self._tag_adverts(idx, wm, tag, t_a, t_b)
         out.sort(key=lambda a: a['stamp_ns'])
+        return out
+
+    def _tag_adverts(self, idx: int, wm, tag: B.Tag, t_a: float,  # noqa: ANN001 - WorkerMotion
+                     t_b: float) -> list[dict]:
+        """The advertisements of one of worker ``idx``'s tags heard in [t_a, t_b)."""
+        spec = self.scenario.beacons
+        w = wm.spec
+        tx = tag.tx_power_dbm if tag.tx_power_dbm is not None else spec.tx_power_dbm
+        out = []
+        # the first tag's noise draws as with one tag per worker
+        extra = [tag.index] if tag.index else []
+        for t in B.advert_times(idx, t_a, t_b, spec, self.seed, tag.index):
+            present, xy, heading, posture, _ = wm.at(float(t))
+            if not present:
+                continue
+            txy = B.pocket_xy(xy, heading, tag.pocket)
+            z = float(self.scenario.terrain_height(xy[0], xy[1]))
+            pocket = np.array([txy[0], txy[1], z + (0.6 if posture in (
+                'crouching', 'sitting') else 1.15 * w.height_m / 1.75)])
+            rx = self._receiver_at(float(t))
+            dist = float(np.linalg.norm(pocket - rx))
+            blk = B.blocking(B.tag_facing(heading, tag.pocket), pocket[:2], rx[:2])
+            rng = np.random.default_rng([self.seed, 104729, idx, int(round(t * 1e6))] + extra)
+            rssi = float(B.rssi_model(np.array([dist]), tx, spec, np.array([blk]), rng)[0])
+            if rssi < B.SENSITIVITY_DBM:
+                continue
+            out.append({
+                'stamp_ns': self.stamp_ns(float(t)), 'address': tag.address,
+                'rssi': int(round(rssi)), 'tx_power': int(round(tx)),
+                'manufacturer_data': {str(B.APPLE_COMPANY_ID): tag.payload_hex(round(tx))},
+            })
         return out
 
     def _receiver_at(self, t: float) -> np.ndarray:

@@ -80,8 +80,12 @@ def run_stream(sim: Simulator, opt: StreamOptions) -> StreamStats:
                      'rpm': sim.scenario.sensor.rpm,
                      'return_mode': sim.scenario.sensor.return_mode,
                      'revolution_s': sim.revolution_s, 'duration_s': opt.duration_s,
+                     # 'beacon': the worker's first tag (the id fusion reports him under);
+                     # 'beacons': every tag he carries
                      'workers': [{'object_id': w.object_id, 'worker_id': w.worker_id,
-                                  'beacon': sim.beacon_of.get(w.object_id, '')}
+                                  'beacon': sim.beacon_of.get(w.object_id, ''),
+                                  'beacons': [t.beacon for t in
+                                              sim.worker_tags.get(w.worker_id, ())]}
                                  for w in sim.scenario.workers]})
     out_q: queue.Queue = queue.Queue(maxsize=3)
     carry = PacketCarry()

@@ -36,7 +36,7 @@ def test_simulated_adverts_follow_the_path_loss_of_the_true_distance():
     by_addr = {}
     for a in ads:
         by_addr.setdefault(a['address'], []).append(a)
-    assert len(by_addr) == 4
+    assert len(by_addr) == 8  # four tagged workers, two tags each (config/workers.yaml)
     for items in by_addr.values():
         rate = len(items) / 60.0
         assert 0.75 <= rate <= 1.0  # ~1 Hz with 10 % losses
@@ -44,7 +44,32 @@ def test_simulated_adverts_follow_the_path_loss_of_the_true_distance():
         assert md[:2] == b'\x02\x15' and len(md) == 23
         assert int.from_bytes(md[22:23], 'big', signed=True) == items[0]['tx_power']
     w4 = by_addr['C0:FF:EE:00:00:04']
-    assert w4[0]['tx_power'] == -61  # registry calibration of w4's beacon
+    assert w4[0]['tx_power'] == -61  # registry calibration of w4's first beacon
+    assert by_addr['C0:FF:EE:00:01:04'][0]['tx_power'] == -63  # his second: the default
+    # a worker's two tags advertise on their own: no common instants
+    t1 = {a['stamp_ns'] // 50_000_000 for a in by_addr['C0:FF:EE:00:00:01']}
+    t2 = {a['stamp_ns'] // 50_000_000 for a in by_addr['C0:FF:EE:00:01:01']}
+    assert len(t1 & t2) < 0.2 * len(t1)
+
+
+def test_the_body_shadows_the_pocket_tag_on_the_side_away_from_the_receiver():
+    # w1 stands 5 m from the receiver, facing +y: the receiver is on his left.
+    text = """\
+name: side_on
+duration_s: 200.0
+sensor: {mount: fixed, height_m: 1.3}
+beacons: {receiver: {x: 0.0, y: 0.0, z: 1.3}, loss_probability: 0.0}
+workers:
+  - {id: w1, worker_id: w1, path: [{x: 5.0, y: 0.0}, {wait_s: 200.0, face_deg: 90.0}]}
+"""
+    sim = Simulator(parse_scenario(text, 'side_on.yaml'))
+    left, right = sim.worker_tags['w1']
+    assert (left.pocket, right.pocket) == ('left', 'right')
+    ads = sim.advertisements(0.0, 200.0)
+    rssi = {tag.address: np.mean([a['rssi'] for a in ads if a['address'] == tag.address])
+            for tag in (left, right)}
+    # the left tag is in plain view, the right one behind the body (8 dB body loss)
+    assert rssi[left.address] - rssi[right.address] == pytest.approx(8.0, abs=1.5)
 
 
 def test_a_real_time_udp_stream_runs_at_sensor_rate_and_falls_silent_in_the_dropout(tmp_path):
