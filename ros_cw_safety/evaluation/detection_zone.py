@@ -40,9 +40,12 @@ gets a ``status``:
 level ground from the same sensor pose (the ISO 16001 test area: the test body standing on
 the test surface, nothing between it and the sensor; ``open_points``); it is in sight when at
 least ``UNSEEN_POINTS`` points and at least ``SIGHT_SHARE`` of those open-field points land on
-it (``visible_share``). ISO 16001 tests on an empty, level test area, so what hides the body
-there is the machine alone; a body more than half hidden is not counted either way, and
-``visible_share`` is kept so that the map can be recounted with another share.
+it (``visible_share``), and at least ``SIGHT_SHARE`` of its height lies between the lowest
+and the highest laser at its range (:func:`fov_share`: near a high mount only a head reaches
+above the lowest laser, the sensor's own blind zone). ISO 16001 tests on an empty, level test
+area, so what hides the body there is the machine alone; a body more than half hidden is not
+counted either way, and ``visible_share`` is kept so that the map can be recounted with
+another share.
 
 :func:`summary` turns that into the share detected within a target radius, outside the
 machine's own shadow, and the list of software misses.
@@ -179,9 +182,26 @@ def _points_on_bodies(sim: Any, positions: Mapping[Any, tuple[float, float]], po
     return out
 
 
-def _in_sight(points: float, open_points: float) -> bool:
+def _in_sight(points: float, open_points: float, fov_share: float) -> bool:
     """Enough of the body's lasers land on it (see the module docstring)."""
-    return points >= UNSEEN_POINTS and points >= SIGHT_SHARE * open_points
+    return (points >= UNSEEN_POINTS and points >= SIGHT_SHARE * open_points
+            and fov_share >= SIGHT_SHARE)
+
+
+def fov_share(sensor_z_m: float, ground_z_m: float, range_m: float, height_m: float) -> float:
+    """
+    Share of a body's height (standing on ``ground_z_m``) between the lowest and highest laser.
+
+    ``range_m`` horizontal from the sensor; a level VLP-16 (+-15 deg): near a high mount
+    only the head is within the lowest laser's reach, a part of the sensor's own blind zone
+    however many points land on it.
+    """
+    from ros_cw_safety.velodyne.vlp16 import LASER_ELEVATION_DEG
+
+    lo = sensor_z_m + range_m * math.tan(math.radians(float(np.min(LASER_ELEVATION_DEG))))
+    hi = sensor_z_m + range_m * math.tan(math.radians(float(np.max(LASER_ELEVATION_DEG))))
+    seen = min(hi, ground_z_m + height_m) - max(lo, ground_z_m)
+    return max(seen, 0.0) / height_m if height_m > 0 else 0.0
 
 
 def _without_scenery(scn: Any, simulator: type, machine: bool) -> Any:
@@ -412,8 +432,12 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                                               n0, n_open).items():
                 open_pts[key] = pts
                 share[key] = seen[key] / pts if pts > 0 else 0.0
+            sz = probe['sensor_pose']['z']
+            top = 1.0 if posture == 'crouching' else float(height)
+            fov = {key: fov_share(sz, float(scn.ground.height(x, y)), math.hypot(
+                x - sensor_xy[0], y - sensor_xy[1]), top) for key, (x, y) in pending.items()}
             hidden = {key: xy for key, xy in pending.items()
-                      if not _in_sight(seen[key], open_pts[key])}
+                      if not _in_sight(seen[key], open_pts[key], fov[key])}
             for key in pending:
                 if key not in hidden:
                     status[key] = PARTIAL if rate[key] > 0 else MISSED
@@ -423,7 +447,8 @@ def detection_zone(scenario: str, *, rings_m: Sequence[float] = tuple(range(1, 2
                 flat_pts = _points_on_bodies(flat, hidden, posture, height, sensor_xy, n0,
                                              n_open)
                 for key, pts in flat_pts.items():
-                    status[key] = OCCLUDED if _in_sight(pts, open_pts[key]) else BLIND
+                    status[key] = OCCLUDED if _in_sight(pts, open_pts[key], fov[key]) \
+                        else BLIND
         full = None
         for ri, r in enumerate(rings):
             row = rate[ri][np.isfinite(rate[ri])]

@@ -154,3 +154,20 @@ def test_a_body_mostly_hidden_by_the_arm_is_out_of_sight_and_one_in_view_is_in_s
     k = at[270]
     assert body['status'][0][k] == dz.DETECTED
     assert body['visible_share'][0][k] is None  # only computed where not detected
+
+
+def test_a_head_above_the_lowest_laser_is_the_mounts_blind_zone() -> None:
+    # Level VLP-16 3 m up: the lowest laser (-15 deg) meets the ground 11.2 m out; a standing
+    # body 5.5 m away shows only its top 0.2 m, a crouching one 8.6 m away its top 0.3 m.
+    assert dz.fov_share(3.0, 0.0, 5.5, 1.75) < 0.2
+    assert dz.fov_share(3.0, 0.0, 8.6, 1.0) < dz.SIGHT_SHARE
+    assert dz.fov_share(3.0, 0.0, 12.0, 1.75) == 1.0
+    assert dz.fov_share(1.3, 0.0, 4.0, 1.0) > dz.SIGHT_SHARE  # fixed_site's 1.3 m pole
+    # crowded, 5 m behind the swing centre: more than UNSEEN_POINTS land on the head, as many
+    # as in the open, and the map calls it the mount's blind zone, not a software miss.
+    result = dz.detection_zone('crowded', rings_m=(5.0,), step_deg=90.0, revolutions=3,
+                               warmup=3, bodies={'standing': ('standing', 1.75)})
+    body = result['bodies']['standing']
+    k = [round(math.degrees(b)) for b in body['bearings_rad']].index(270)
+    assert body['points'][0][k] >= dz.UNSEEN_POINTS
+    assert body['status'][0][k] in (dz.DETECTED, dz.BLIND)  # never a software miss
