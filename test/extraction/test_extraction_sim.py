@@ -100,12 +100,38 @@ def test_crouching_and_sitting_workers_within_10_m_have_recall_095(posture: str)
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    'with a level roof mount the bucket returns >= 20 points in 9% of the revolutions '
-    '(>= 5 in 15%); where it is, it is one cluster with the arm and the boom (the optional '
-    'front split, MachineConfig.front_half_width_m, is not yet accurate enough)'))
+    'the level roof mount sees the bucket only round the dump (>= 5 points in 46 of 300 '
+    'revolutions, 15 %: it is 15-65 deg below the sensor over the cycle), and there the '
+    "simulator's dump pose puts it inside the parked truck's body, 0.3 m past its near side "
+    'and below its 2.3 m rim: 7-44 points on the two lowest lasers, interleaved with the '
+    "side's returns in range (3.40-3.76 m vs 3.53 m), one cluster with the truck and the arm "
+    'and in the static voxels of the truck: no split separates them'))
 def test_the_bucket_is_identified_in_95_percent_of_revolutions_it_is_seen_in() -> None:
     # The bucket is in view of the machine's scanner only while lifted (below the lowest
     # laser while digging): score the revolutions of the cycle where it returns points.
     s = evaluate('backhoe_swing', range(90, 130, 2), warmup=0)
+    assert s.bucket['revs'] >= 5, s.summary()
+    assert s.bucket_rate() >= 0.95, s.summary()
+
+
+def _truck_clear_of_the_dump():
+    """backhoe_swing with the truck 1.1 m farther off: the bucket hangs 0.35 m before its side."""
+    scn = load_scenario('backhoe_swing')
+    statics = tuple(dataclasses.replace(o, y=6.7) if o.object_id == 'truck' else o
+                    for o in scn.statics)
+    return dataclasses.replace(scn, statics=statics)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "clustering.front_split takes the nearest corridor component, the cab roof under the "
+    'scanner (0.05 m long), and finds no front; with the farthest-reaching long one and the '
+    'bucket as its last bucket_size_m (helper A report, 0/12 -> 12/12 here)'))
+def test_the_bucket_clear_of_the_truck_is_the_far_end_of_the_front() -> None:
+    # The front (boom, arm, bucket) split off in its corridor round the boom plane: the bucket
+    # is its far end. With the level mount only the bucket's top shows, on the lowest lasers.
+    cfg = scenario_config('backhoe_swing')
+    cfg = dataclasses.replace(cfg, machine=dataclasses.replace(cfg.machine,
+                                                               front_half_width_m=0.6))
+    s = evaluate(_truck_clear_of_the_dump(), range(90, 130, 2), cfg=cfg, warmup=0)
     assert s.bucket['revs'] >= 5, s.summary()
     assert s.bucket_rate() >= 0.95, s.summary()
