@@ -459,7 +459,11 @@ class GroundEstimator:
         if sunk is not None:
             pix |= sunk
             foot &= ~pix
-        return pix.reshape(-1)[ri.pixel], foot.reshape(-1)[ri.pixel]
+        # Both flags to the points by one gather (bit 0: object surface, bit 1: foot).
+        code = foot.view(np.uint8) << 1
+        code |= pix.view(np.uint8)
+        code = code.reshape(-1)[ri.pixel]
+        return (code & 1).view(bool), (code >> 1).view(bool)
 
     def _sunk_objects(self, hi: np.ndarray, r: np.ndarray, have: np.ndarray, flat: np.ndarray,
                       foot: np.ndarray) -> np.ndarray | None:
@@ -490,7 +494,7 @@ class GroundEstimator:
         col = seed % w
         off = np.arange(-_SUNK_RUN_COLUMNS, _SUNK_RUN_COLUMNS + 1)
         near = np.zeros(hi.size, dtype=bool)
-        near[(seed - col)[:, None] + np.clip(col[:, None] + off, 0, w - 1)] = True
+        near[(seed - col)[:, None] + np.minimum(np.maximum(col[:, None] + off, 0), w - 1)] = True
         q = near.nonzero()[0]
         sk, _ = self._lip(hf, rf, ff, q, w)
         sk &= have.reshape(-1)[q]
@@ -525,7 +529,7 @@ class GroundEstimator:
         short1 = ff[p1] & (np.abs(d1) <= np.float32(_SUNK_SPAN_M))
         slope = np.where(short0, (h1 - hf[p0]) / np.where(short0, d0, np.float32(1.0)),
                          np.float32(0.0))
-        np.clip(slope, -self._tan_slope, self._tan_slope, out=slope)
+        np.minimum(np.maximum(slope, -self._tan_slope, out=slope), self._tan_slope, out=slope)
         lip = h1 + slope * d1
         return short1 & (hf[p] < lip - np.float32(_SUNK_M)), lip
 
@@ -633,7 +637,7 @@ class GroundEstimator:
         cell_ground[:nc] = self._fill(grid, np.where(ground_cell, mz, np.float32(np.nan)))
         if nc < full.n_cells:
             s = full.sectors
-            cell_ground[nc:] = np.tile(cell_ground[nc - s:nc], full.rings - grid.rings)
+            cell_ground[nc:].reshape(-1, s)[:] = cell_ground[nc - s:nc]
         g_local = np.where(gc, g_own, cell_ground[c])
         above = hv - g_local
         is_ground = np.zeros(n_pts, dtype=bool)
