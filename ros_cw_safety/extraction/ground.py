@@ -561,7 +561,8 @@ class GroundEstimator:
         # of that empty ring (see _fill), so the cell-level work stops there.
         full = self.grid
         all_valid = vi.size + int(np.count_nonzero(vertical)) == n_pts
-        last = int((cell.max() if all_valid else cell[valid].max()) // full.sectors)
+        cell_valid = cell if all_valid else cell[valid.nonzero()[0]]
+        last = int(cell_valid.max() // full.sectors)
         grid = self._grid_to(min(last + 2, full.rings))
         nc = grid.n_cells
         c = cell[vi]
@@ -577,7 +578,7 @@ class GroundEstimator:
         # A cell that is mostly object surface (a crouching person filling a cell in the
         # lowest laser's blind zone) is not ground: its few flat points are a back or a top.
         # (A valid point is vertical or a candidate: the vertical ones counted as the rest.)
-        n_all = np.bincount(cell if all_valid else cell[valid.nonzero()[0]], minlength=nc)
+        n_all = np.bincount(cell_valid, minlength=nc)
         n_cand = np.bincount(c, minlength=nc)
         n_vert = n_all - n_cand
         flat &= n_vert <= _MAX_VERTICAL_FRACTION * n_all
