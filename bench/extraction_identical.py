@@ -104,6 +104,25 @@ def _same(a, b) -> bool:
     return a.tobytes() == b.tobytes()
 
 
+def _how_far(a, b) -> str:
+    """How two arrays of one shape differ: elements and largest absolute difference."""
+    import numpy as np
+
+    a, b = np.asarray(a), np.asarray(b)
+    if a.shape != b.shape or a.dtype != b.dtype:
+        return f'shape/dtype {a.shape} {a.dtype} vs {b.shape} {b.dtype}'
+    if a.dtype.names:
+        return 'fields ' + ', '.join(f for f in a.dtype.names if not _same(a[f], b[f]))
+    differ = a.view(np.uint8).reshape(a.shape + (-1,)) != b.view(np.uint8).reshape(
+        b.shape + (-1,)) if a.ndim else np.array([True])
+    n = int(np.count_nonzero(differ.reshape(a.size, -1).any(axis=1))) if a.size else 0
+    out = f'{n} of {a.size} elements'
+    if a.dtype.kind in 'fiu' and a.size:
+        d = np.abs(a.astype(np.float64) - b.astype(np.float64))
+        out += f', largest difference {float(np.nanmax(d)) if np.any(~np.isnan(d)) else 0.0:.3g}'
+    return out
+
+
 def compare(ref: dict, new: dict) -> int:
     """Print each differing array; return the number of differences (-1: other input)."""
     bad = 0
@@ -124,7 +143,7 @@ def compare(ref: dict, new: dict) -> int:
                 if not _same(a[k], b[k]):
                     bad += 1
                     if bad <= 40:
-                        print(f'DIFF {name} revolution {i}: {k}')
+                        print(f'DIFF {name} revolution {i}: {k} ({_how_far(a[k], b[k])})')
     print(f'differences: {bad}')
     return bad
 
