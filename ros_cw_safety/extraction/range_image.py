@@ -107,10 +107,10 @@ def project(
             # Many shared pixels: a dual-return revolution. The nearer return of each pair is
             # the one left in the pixel: per-pixel minimum range (no sort of all points).
             best = np.full(LAYERS * width, np.inf, dtype=np.float32)
-            rv = rng2[vi]
+            rv = rng2 if all_valid else rng2[vi]  # (vi is every index: no gather)
             np.minimum.at(best, pix, rv)
             near = (rv <= best[pix]).nonzero()[0]
-            flat[pix[near]] = vi[near]
+            flat[pix[near]] = near if all_valid else vi[near]
     return RangeImage(valid=valid, finite=finite, row=row, col=col,
                       azimuth_rad=az.astype(np.float32, copy=False),
                       range_xy_m=r_xy.astype(np.float32, copy=False), index=index,
