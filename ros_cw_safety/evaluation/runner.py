@@ -283,7 +283,10 @@ def scenario_parameters(scenario: str) -> dict[str, dict[str, Any]]:
             dist = math.hypot(off_x, off_y)
             out['extraction']['machine'].update({
                 'arm_azimuth_deg': round(math.remainder(arm_az, 360.0), 2),
-                'reach_max_m': round(reach + dist + 0.5, 2)})
+                'reach_max_m': round(reach + dist + 0.5, 2),
+                # The boom's vertical plane (the simulator's boom foot 0.25 m right of the
+                # swing centre) relative to the sensor, and the corridor round it.
+                'front_offset_m': round(-0.25 - off_y, 3), 'front_half_width_m': 0.6})
     return out
 
 

@@ -22,7 +22,6 @@ from ros_cw_safety.extraction.range_image import RangeImage
 
 _RING_SPACING_RAD = np.radians(2.0)
 _FRONT_MIN_LENGTH_M = 1.5
-_ARM_MAX_WIDTH_M = 0.35
 _BITS = 21
 _BIAS = 1 << (_BITS - 1)
 # The four neighbour columns (dx, dy) of the half-neighbourhood, searched at dz = -1.
@@ -344,26 +343,19 @@ def front_split(xyz: np.ndarray, select: np.ndarray, ri: RangeImage, cfg: Cluste
     far = np.full(cl.n_clusters, -np.inf)
     np.minimum.at(near, cl.label, a)
     np.maximum.at(far, cl.label, a)
-    k = int(np.argmin(near))
     # The lowest lasers pass over the boom foot: the front starts within 1 m beyond the
-    # bucket's closest reach, and it is long (boom and arm; a person is not).
-    if near[k] > reach_min_m + 1.0 or far[k] - near[k] < _FRONT_MIN_LENGTH_M:
+    # bucket's closest reach, and it is long (boom and arm; a person is not). Of those, the
+    # one reaching farthest (the cab roof and deck under the scanner are nearer, and short).
+    ok = (near <= reach_min_m + 1.0) & (far - near >= _FRONT_MIN_LENGTH_M)
+    if not ok.any():
         return none, none
+    k = int(np.argmax(np.where(ok, far, -np.inf)))
     front_idx = cl.point_index[cl.label == k]
     tip = xyz[front_idx[int(np.argmax(along[front_idx]))]]
     d = np.linalg.norm(xyz[front_idx] - tip, axis=1)
-    # From the far end inwards, the bucket is as wide as it is (0.6-1 m), the arm is a beam:
-    # the bucket ends at the first slice (of 0.15 m, by distance from the tip) that is narrow.
-    near_tip = d <= bucket_size_m
-    sl = (d[near_tip] / 0.15).astype(np.int64)
-    sd = side[front_idx[near_tip]]
-    n_sl = int(sl.max()) + 1
-    lo = np.full(n_sl, np.inf)
-    hi = np.full(n_sl, -np.inf)
-    np.minimum.at(lo, sl, sd)
-    np.maximum.at(hi, sl, sd)
-    narrow = ((hi - lo < _ARM_MAX_WIDTH_M) & (np.arange(n_sl) >= 2)).nonzero()[0]
-    end = 0.15 * narrow[0] if narrow.size else bucket_size_m
+    # The bucket hangs at the far end; from above, a level scanner sees its top on the lowest
+    # lasers only (not its width), so its length from the tip bounds it.
+    end = bucket_size_m
     front = none.copy()
     front[front_idx] = True
     bucket = none.copy()

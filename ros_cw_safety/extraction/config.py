@@ -230,7 +230,7 @@ class MachineConfig:
                                    'split and the closest candidate in the sector is the '
                                    'bucket.', min=0.0, max=5.0))
     bucket_size_m: float = field(
-        default=0.9, metadata=meta('Front points within this of the front\'s far end are '
+        default=0.6, metadata=meta('Front points within this of the front\'s far end are '
                                    'the bucket.', min=0.2, max=5.0))
 
     def __post_init__(self) -> None:

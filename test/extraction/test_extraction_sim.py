@@ -122,16 +122,11 @@ def _truck_clear_of_the_dump():
     return dataclasses.replace(scn, statics=statics)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "clustering.front_split takes the nearest corridor component, the cab roof under the "
-    'scanner (0.05 m long), and finds no front; with the farthest-reaching long one and the '
-    'bucket as its last bucket_size_m (helper A report, 0/12 -> 12/12 here)'))
 def test_the_bucket_clear_of_the_truck_is_the_far_end_of_the_front() -> None:
     # The front (boom, arm, bucket) split off in its corridor round the boom plane: the bucket
     # is its far end. With the level mount only the bucket's top shows, on the lowest lasers.
-    cfg = scenario_config('backhoe_swing')
-    cfg = dataclasses.replace(cfg, machine=dataclasses.replace(cfg.machine,
-                                                               front_half_width_m=0.6))
+    cfg = scenario_config('backhoe_swing')  # the installation's front corridor (0.6 m)
+    assert cfg.machine.front_half_width_m > 0.0
     s = evaluate(_truck_clear_of_the_dump(), range(90, 130, 2), cfg=cfg, warmup=0)
     assert s.bucket['revs'] >= 5, s.summary()
     assert s.bucket_rate() >= 0.95, s.summary()
