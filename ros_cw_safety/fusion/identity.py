@@ -137,6 +137,13 @@ class FusionConfig:
         'A new MATCHED needs the track\'s predicted RSSI to have changed by this much over '
         'the window (walking to or from the antenna): a level alone is no identity, any '
         'track at that distance shares it (a hand-off needs none).', min=0.0))
+    min_match_span_s: float = field(default=5.0, metadata=meta(
+        'A late hand-off (born more than handoff_prompt_s after the match ended) is MATCHED '
+        'only after this long of co-observed sightings on the new track: a few sightings of '
+        'an unseen worker fit any young track at his distance (graph eval fixed_site: w2, '
+        'climbing out of the pit unseen 16 s after his track ended, named w3\'s track 2.5 s '
+        'after it reappeared from behind the truck as far from the antenna as w2 was).',
+        min=0.0))
     match_llr: float = field(default=4.5, metadata=meta(
         'Log-likelihood margin over the best alternative to declare a new MATCHED.',
         min=0.1))
@@ -159,6 +166,10 @@ class FusionConfig:
         'worker right away.', min=0.0))
     handoff_speed_mps: float = field(default=1.5, metadata=meta(
         'Walking speed an occluded worker may have covered distance at since the track ended.',
+        min=0.0))
+    handoff_prompt_s: float = field(default=3.0, metadata=meta(
+        'A hand-off born within this long of the matched track\'s end continues the label '
+        'at once; a later one first needs min_match_span_s of evidence on its new track.',
         min=0.0))
     handoff_coast_s: float = field(default=3.0, metadata=meta(
         'Time before its end that a track may already have been coasting unseen (the '
@@ -274,6 +285,8 @@ class PairScore:
     # spread (dB) of the path loss the track predicts over the window: a flat series has no
     # pattern to match, only a level that any track at that distance shares
     trend_db: float = math.inf
+    # time span of the co-observed sightings
+    span_s: float = math.inf
 
 
 class _BeaconSeries:
@@ -358,6 +371,7 @@ class IdentityFusion:
         self._born: dict[int, tuple[int, float, float]] = {}  # track -> first stamp, x, y
         # (beacon, track) -> prior log-odds that the track is the beacon's worker re-acquired
         self._handoff: dict[tuple[str, int], float] = {}
+        self._handoff_prompt: set[tuple[str, int]] = set()  # ... born right after the loss
         self._handoff_seen: set[tuple[str, int]] = set()
         self._contra: dict[tuple[str, int], tuple[float, int]] = {}  # pair -> (cost, stamp)
         self._last_sighting_ns: int | None = None
@@ -427,6 +441,7 @@ class IdentityFusion:
                 self._born.pop(tid, None)
                 for k in [k for k in self._handoff if k[1] == tid]:
                     del self._handoff[k]
+                    self._handoff_prompt.discard(k)
                 for k in [k for k in self._contra if k[1] == tid]:
                     del self._contra[k]
                 for k in [k for k in self._score_cache if k[1] == tid]:
@@ -647,7 +662,8 @@ class IdentityFusion:
         cost = c_track - c_free - cfg.tagged_track_llr
         # Standing stretches carry no walking heading, so the facing chosen does not enter.
         trend = float(np.ptp(loss + cfg.body_loss_db * blocked * walking))
-        return PairScore(int(r0.size), mean_loss, bias, cost, trend)
+        return PairScore(int(r0.size), mean_loss, bias, cost, trend,
+                         float(t_ok[-1] - t_ok[0]) * 1e-9)
 
     def _cached_score(self, key: str, tid: int, t: np.ndarray, rss: np.ndarray,
                       tx: np.ndarray, prior: tuple[float, float] | None,
@@ -887,6 +903,7 @@ class IdentityFusion:
         own_cost = np.full((nb, nk), _BIG)  # the pair's own fit, before memory and history
         biases = np.zeros((nb, nk))
         trends = np.zeros((nb, nk))
+        spans = np.zeros((nb, nk))
         wins: list[tuple] = []
         for i, key in enumerate(live_beacons):
             t, rss, tx, tag = self._beacon_window(self._beacons[key], stamp_ns)
@@ -923,6 +940,7 @@ class IdentityFusion:
                     c += self._ghost_chain(key, t, rss, tx, born, prior, base, tag) - ghost_all
                 biases[i, j] = sc.bias_db
                 trends[i, j] = sc.trend_db
+                spans[i, j] = sc.span_s
                 pair_cost[i, j] = c
                 cost[i, j] = c - (cfg.hold_bonus_llr if self._held.get(key) == tid
                                         else 0.0) - self._handoff.get((key, tid), 0.0)
@@ -969,6 +987,11 @@ class IdentityFusion:
                 switching = not held and not handoff and (
                     key in blocked_beacons or tid in blocked_tracks
                     or trends[i, j] < cfg.min_trend_db)
+                # a late hand-off (the worker could have walked anywhere meanwhile) needs its
+                # span of evidence on the new track: its prior alone passes no test
+                switching = switching or (not held and handoff
+                                          and (key, tid) not in self._handoff_prompt
+                                          and spans[i, j] < cfg.min_match_span_s)
                 if (cfg.swap_test and not held and not handoff and not switching
                         and margin >= cfg.match_llr):
                     switching = not self._separable(i, j, rows, cols, wins, own_cost,
@@ -1107,7 +1130,9 @@ class IdentityFusion:
         The tracker holds an occluded track only briefly; when it gives the worker a new id,
         the label's history should not be thrown away. A new track counts if it was born
         (at most a second before the old one ended, an id switch) within reach of where the
-        old one ended; its prior decays with the gap.
+        old one ended; its prior decays with the gap. Only a prompt one (born within
+        ``handoff_prompt_s``) continues the label at once: after a long gap the reach covers
+        half the site (see ``min_match_span_s``).
         """
         cfg = self.cfg
         if cfg.handoff_llr <= 0.0:
@@ -1125,6 +1150,8 @@ class IdentityFusion:
                     # born before the loss (an id switch): the full prior, never more
                     self._handoff[(b, tid)] = cfg.handoff_llr * min(1.0, max(
                         0.0, 1.0 - (t_born - t_lost) / lost_ns))
+                    if t_born - t_lost <= cfg.handoff_prompt_s * 1e9:
+                        self._handoff_prompt.add((b, tid))
         live = set(self._born)
         self._handoff_seen = {k for k in self._handoff_seen if k[1] in live}
 

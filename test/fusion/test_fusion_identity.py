@@ -143,3 +143,35 @@ def test_unknown_beacons_are_not_fused_unless_configured() -> None:
     assert not f.add_sighting('x/1/1', 0, -70.0, -63.0)
     assert IdentityFusion(FusionConfig(fuse_unknown_beacons=True)).add_sighting(
         'x/1/1', 0, -70.0, -63.0)
+
+
+
+def _named_on_new_track_after_s(cfg: FusionConfig, back_s: float) -> float | None:
+    """w1 (named) leaves the LiDAR's view at 30 s and is back at ``back_s`` on a new track."""
+    def path(t: float) -> tuple[float, float]:
+        return 4.0 + 14.0 * abs(math.sin(math.pi * t / 40.0)), 1.0
+    a = syn.Person('w1', path, 1, tags=2, visible=lambda t: not 30.0 <= t < back_s)
+    b = syn.Person('w2', lambda t: (-8.0 - 4.0 * math.sin(0.2 * t), -6.0), 2, tags=2)
+    sc = syn.Scenario([a, b], back_s + 20.0,
+                      noise=syn.Noise(advert_period_s=1.0, loss_prob=0.1))
+    tr = syn.run(sc, cfg, seed=4)
+    old = [tid for tid, n in tr.truth.items() if n == 'w1' and tr.birth_s[tid] < 30.0]
+    assert any(lab.get(tid) == (MATCHED, 'w1') for lab in tr.labels for tid in old)
+    new = next(tid for tid, n in tr.truth.items() if n == 'w1' and tr.birth_s[tid] > 30.0)
+    for t, lab in zip(tr.t_s, tr.labels, strict=True):
+        if lab.get(new, ('', ''))[0] == MATCHED:
+            assert lab[new][1] == 'w1'
+            return t - tr.birth_s[new]
+    return None
+
+
+def test_a_late_hand_off_waits_for_its_span_of_evidence_a_prompt_one_does_not() -> None:
+    cfg = FusionConfig()
+    # back 2 s later: the tracker re-acquired him, the label continues at once
+    prompt = _named_on_new_track_after_s(cfg, 32.0)
+    assert prompt is not None and prompt < cfg.min_match_span_s
+    # back 10 s later he could have walked 15 m: the new track needs its own evidence
+    late = _named_on_new_track_after_s(cfg, 40.0)
+    assert late is not None and cfg.min_match_span_s - 0.1 <= late < cfg.min_match_span_s + 3
+    early = _named_on_new_track_after_s(FusionConfig(min_match_span_s=0.0), 40.0)
+    assert early is not None and early < late  # what named w3's young track w2
