@@ -50,6 +50,19 @@ _SPEED_SLACK_M = 0.5
 _CORNERS = np.array([[(i >> k) & 1 for k in range(3)] for i in range(8)], dtype=bool)
 
 
+_POP8 = np.array([bin(i).count('1') for i in range(256)], dtype=np.int64)
+
+
+def popcount_table(a: np.ndarray) -> np.ndarray:
+    """Set bits of each element of an int64 array, by a byte table (any numpy)."""
+    a = np.asarray(a, dtype=np.int64)
+    return _POP8[a.reshape(-1).view(np.uint8)].reshape(a.shape + (8,)).sum(axis=-1)
+
+
+# np.bitwise_count is numpy >= 2; Debian's python3-numpy (a colcon build) is 1.26.
+popcount = getattr(np, 'bitwise_count', popcount_table)
+
+
 def _assign(cost: np.ndarray, feasible: np.ndarray, rows: np.ndarray,
             cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Hungarian assignment of track ``rows`` to detection ``cols``; feasible pairs only."""
@@ -688,14 +701,14 @@ class Tracker:
         # in the motion area, no DANGER for 3 s).
         st['worker_bits'][ti] |= klass == CLASS_WORKER
         if c.worker_recent_hits > 0:
-            recent = np.bitwise_count(st['worker_bits'][ti]) >= c.worker_recent_hits
+            recent = popcount(st['worker_bits'][ti]) >= c.worker_recent_hits
             st['klass'][ti[recent]] = CLASS_WORKER
         a = self._alpha(dt, c.height_smoothing_s)
         st['size'][ti] += a * (size - st['size'][ti])
         st['z'][ti] += a * (zc - st['z'][ti])
         st['top'][ti] += a * (top - st['top'][ti])
         st['height'][ti] += a * (height - st['height'][ti])
-        newly = ~st['confirmed'][ti] & (np.bitwise_count(st['window'][ti]) >= c.confirm_hits)
+        newly = ~st['confirmed'][ti] & (popcount(st['window'][ti]) >= c.confirm_hits)
         st['confirmed'][ti[newly]] = True
         # Re-identification once, when a confirmed track first is a worker: at confirmation,
         # or later when its vote turns to worker (a crouching worker is first labelled other).
@@ -716,7 +729,7 @@ class Tracker:
         st['occluded'] |= unmatched & st['confirmed']
         # A tentative track that can no longer reach M of N detections is dropped.
         seen = np.minimum(st['revs'], c.confirm_window)
-        misses = seen - np.bitwise_count(st['window'])
+        misses = seen - popcount(st['window'])
         dead = unmatched & ~st['confirmed'] & (misses > c.confirm_window - c.confirm_hits)
         if dead.any():
             self._remove(~dead)

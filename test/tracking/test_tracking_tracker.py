@@ -366,3 +366,15 @@ def test_candidates_to_odom_moves_centroid_and_box() -> None:
 def test_invalid_tracker_config_names_the_field(kwargs, match) -> None:
     with pytest.raises(ConfigError, match=match):
         TrackerConfig(**kwargs)
+
+
+def test_the_byte_table_popcount_counts_every_bit_of_the_history_masks() -> None:
+    # The numpy < 2 fallback of np.bitwise_count (Debian's python3-numpy in a colcon build).
+    from ros_cw_safety.tracking.tracker import popcount_table
+    rng = np.random.default_rng(5)
+    masks = np.concatenate([rng.integers(0, 2**62, 200, dtype=np.int64),
+                            np.array([0, 1, 2**62, 2**63 - 1], dtype=np.int64)])
+    want = np.array([bin(int(v)).count('1') for v in masks])
+    assert np.array_equal(popcount_table(masks), want)
+    assert np.array_equal(popcount_table(masks.reshape(4, -1)), want.reshape(4, -1))
+    assert int(popcount_table(np.int64(0b1011))) == 3
