@@ -14,12 +14,15 @@ with the load of a shared machine; CPU-time ratios within one run much less).
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/bench_extraction.py
 
 ``--warm-s 10`` times a running node instead (the static map has learned the scene, so the
-static-versus-moving test and split_people have their work to do).
+static-versus-moving test and split_people have their work to do). ``--set ground.sectors=90``
+(repeatable) times every set with that config field overridden, without editing config.py.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import dataclasses
 import os
 import sys
 import time
@@ -115,6 +118,23 @@ def bench(name: str, revs: list[np.ndarray], cfg: ExtractionConfig, repeats: int
     return row
 
 
+def overridden(cfg: ExtractionConfig, settings: list[str]) -> ExtractionConfig:
+    """``cfg`` with ``SECTION.FIELD=VALUE`` settings applied (values as Python literals)."""
+    for item in settings:
+        key, sep, text = item.partition('=')
+        section, dot, name = key.strip().partition('.')
+        if not sep or not dot or not hasattr(cfg, section) \
+                or name not in {f.name for f in dataclasses.fields(getattr(cfg, section))}:
+            raise SystemExit(f'--set {item!r}: expected SECTION.FIELD=VALUE of ExtractionConfig')
+        try:
+            value = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError):
+            value = text.strip()
+        part = dataclasses.replace(getattr(cfg, section), **{name: value})
+        cfg = dataclasses.replace(cfg, **{section: part})
+    return cfg
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print one table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[1])
@@ -124,6 +144,8 @@ def main(argv: list[str] | None = None) -> int:
                     help='seconds of revolutions (10 Hz) before timing: a learned static map')
     ap.add_argument('--clock', choices=('cpu', 'wall'), default='cpu',
                     help='the stage columns: thread CPU time (default) or wall clock')
+    ap.add_argument('--set', action='append', default=[], metavar='SECTION.FIELD=VALUE',
+                    help='override a config field in every set, e.g. ground.sectors=90')
     args = ap.parse_args(argv)
     if args.clock == 'cpu':
         import types
@@ -137,18 +159,27 @@ def main(argv: list[str] | None = None) -> int:
     single = [revolution(scene, seed=i, dropout=0.0)[0] for i in range(3)]
     dual = [revolution(scene, seed=i, dropout=0.0, dual=True)[0] for i in range(3)]
     w = args.warm_s
+
+    def cfg_of(cfg: ExtractionConfig) -> ExtractionConfig:
+        return overridden(cfg, args.set)
+
     rows = [
-        bench('site single-return (analytic)', single, ExtractionConfig(), args.repeats, w),
-        bench('site dual-return (analytic)', dual, ExtractionConfig(), args.repeats, w),
+        bench('site single-return (analytic)', single, cfg_of(ExtractionConfig()), args.repeats,
+              w),
+        bench('site dual-return (analytic)', dual, cfg_of(ExtractionConfig()), args.repeats, w),
         bench('real pcap strongest (outdoor)',
               [p for p, _ in pcap_revolutions(args.shared_data)],
-              ExtractionConfig(ground=GroundConfig(sensor_height_m=1.8)), args.repeats * 3, w),
+              cfg_of(ExtractionConfig(ground=GroundConfig(sensor_height_m=1.8))),
+              args.repeats * 3, w),
         bench('real bag dual (indoor)', [p for p, _ in bag_revolutions(args.shared_data)],
-              ExtractionConfig(ground=GroundConfig(sensor_height_m=0.72, prior_band_m=0.3)),
+              cfg_of(ExtractionConfig(ground=GroundConfig(sensor_height_m=0.72,
+                                                          prior_band_m=0.3))),
               args.repeats, w),
     ]
     if w > 0.0:
         print(f'after {w:g} s of revolutions (static map learned)')
+    if args.set:
+        print('config overridden: ' + ', '.join(args.set))
     cols = ['range_image', 'ground', 'clustering', 'classify', 'background', 'total',
             'patchwork', 'cpu', 'patchwork_cpu', 'ground_cpu']
     print(f'{"revolutions":34s} {"points":>7s} ' + ' '.join(f'{c:>16s}' for c in cols))
