@@ -20,8 +20,8 @@ matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402 - the backend is chosen first
 import numpy as np  # noqa: E402
 from ros_cw_safety import contract as c  # noqa: E402
+from ros_cw_safety.evaluation import detection_zone as dz  # noqa: E402
 from ros_cw_safety.evaluation import scorecard as sc  # noqa: E402
-from ros_cw_safety.evaluation.detection_zone import UNSEEN_POINTS  # noqa: E402
 
 _LEVEL_Y = {c.ALERT_CLEAR: 0, c.ALERT_CAUTION: 1, c.ALERT_DANGER: 2, c.ALERT_FAULT: 3}
 _LEVEL_COLOUR = {c.ALERT_CLEAR: 'tab:green', c.ALERT_CAUTION: 'gold',
@@ -177,6 +177,20 @@ def plot_alert_timeline(truth: sc.Truth, rec: sc.Recording, path: str | Path,
     return path
 
 
+def _status_from_rate(r: dict[str, Any], rate: np.ndarray, need: float) -> np.ndarray:
+    # Results without a status: detected / sometimes by rate, never by the 5-point cut.
+    pts = np.asarray([[np.nan if v is None else v for v in row]
+                      for row in r.get('points') or []], dtype=float)
+    if pts.shape != rate.shape:
+        pts = np.full(rate.shape, np.inf)
+    out = np.full(rate.shape, None, dtype=object)
+    out[rate >= need] = dz.DETECTED
+    out[(rate > 0) & (rate < need)] = dz.PARTIAL
+    out[(rate == 0) & (pts >= dz.UNSEEN_POINTS)] = dz.MISSED
+    out[(rate == 0) & (pts < dz.UNSEEN_POINTS)] = dz.BLIND
+    return out
+
+
 def plot_detection_zone(result: dict[str, Any], path: str | Path, title: str = '') -> Path:
     """
     ISO 16001-style detection-zone map on a polar grid.
@@ -196,19 +210,20 @@ def plot_detection_zone(result: dict[str, Any], path: str | Path, title: str = '
         bearings = np.asarray(r['bearings_rad'], dtype=float)
         rate = np.asarray(r['rate'], dtype=float)  # (rings, bearings)
         th, rr = np.meshgrid(bearings, rings)
-        ok = rate >= need
-        ax.scatter(th[ok], rr[ok], s=14, color='tab:green', label=f'detected (≥ {need:.0%})')
-        ax.scatter(th[~ok & (rate > 0)], rr[~ok & (rate > 0)], s=14, color='gold',
-                   label='sometimes')
-        pts = np.asarray([[np.nan if v is None else v for v in row]
-                          for row in r.get('points') or []], dtype=float)
-        if pts.shape != rate.shape:
-            pts = np.full(rate.shape, np.inf)  # older results: no point counts
-        unseen = (rate == 0) & (pts < UNSEEN_POINTS)
-        ax.scatter(th[(rate == 0) & ~unseen], rr[(rate == 0) & ~unseen], s=14, color='tab:red',
-                   marker='x', label='never (seen, not taken for a worker)')
-        ax.scatter(th[unseen], rr[unseen], s=10, color='0.55', marker='x',
-                   label=f'never, out of sight (< {UNSEEN_POINTS} points on the body)')
+        status = np.asarray([[None if v is None else str(v) for v in row]
+                             for row in r.get('status') or []], dtype=object)
+        if status.shape != rate.shape:
+            status = _status_from_rate(r, rate, need)  # older results: no status
+        for st, colour, marker, label in (
+                (dz.DETECTED, 'tab:green', 'o', f'detected (≥ {need:.0%})'),
+                (dz.PARTIAL, 'gold', 'o', 'in sight, sometimes'),
+                (dz.MISSED, 'tab:red', 'x', 'in sight, never (not taken for a worker)'),
+                (dz.OCCLUDED, 'tab:blue', 'x', "out of sight: the site's shadow "
+                                               '(truck, stack, pit)'),
+                (dz.BLIND, '0.55', 'x', "out of sight: the machine's own shadow")):
+            sel = status == st
+            ax.scatter(th[sel], rr[sel], s=14 if marker == 'o' else 10, color=colour,
+                       marker=marker, label=f'{label}: {int(sel.sum())}')
         # Machine forward up, bearings counter-clockwise (left of the machine on the left).
         ax.set_theta_zero_location('N')
         ax.set_rlim(0, float(rings.max()) + 0.5)

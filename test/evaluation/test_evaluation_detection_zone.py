@@ -171,3 +171,16 @@ def test_a_head_above_the_lowest_laser_is_the_mounts_blind_zone() -> None:
     k = [round(math.degrees(b)) for b in body['bearings_rad']].index(270)
     assert body['points'][0][k] >= dz.UNSEEN_POINTS
     assert body['status'][0][k] in (dz.DETECTED, dz.BLIND)  # never a software miss
+
+
+def test_the_map_colours_by_status_and_reads_results_without_one(tmp_path) -> None:
+    from ros_cw_safety.evaluation.plots import _status_from_rate
+    # An older result (rate and points only): detected / sometimes / never seen / out of sight.
+    old = {'rate': [[1.0, 0.5, 0.0, 0.0]], 'points': [[40.0, 12.0, 9.0, 2.0]]}
+    st = _status_from_rate(old, np.array(old['rate']), 0.9)
+    assert st.tolist() == [[dz.DETECTED, dz.PARTIAL, dz.MISSED, dz.BLIND]]
+    result = {'required_rate': 0.9, 'revolutions': 3, 'bodies': {'standing': {
+        'rings_m': [4.0], 'bearings_rad': [0.0, 1.0, 2.0, 3.0], 'height_m': 1.75,
+        'rate': [[1.0, 0.0, 0.0, 0.0]], 'points': [[40.0, 30.0, 0.0, 1.0]],
+        'status': [[dz.DETECTED, dz.MISSED, dz.OCCLUDED, dz.BLIND]]}}}
+    assert plot_detection_zone(result, tmp_path / 'z.png').stat().st_size > 10_000
