@@ -1,6 +1,7 @@
 """
 Synthetic-series evaluation of identity fusion (no ROS): accuracy, time to first correct
-label, flips, untagged persons named. Usage: python bench/bench_ble_fusion.py [--seeds N].
+label, flips, untagged persons named. Usage: python bench/bench_ble_fusion.py [--seeds N]
+[--tags 2] (tags per worker: 2 = one in each front pocket).
 """
 
 from __future__ import annotations
@@ -16,12 +17,13 @@ def main() -> int:
     p = argparse.ArgumentParser()
     p.add_argument('--seeds', type=int, default=6)
     p.add_argument('--duration-s', type=float, default=120.0)
+    p.add_argument('--tags', type=int, default=1, choices=(1, 2), help='tags per worker')
     args = p.parse_args()
     for swing in (False, True):
         acc, cov, ttfc, flips, named, secs, steps = [], [], [], 0, 0.0, 0.0, 0
         for seed in range(args.seeds):
             sc = syn.site(n_tagged=4, n_untagged=1, duration_s=args.duration_s, seed=seed,
-                          swing=swing)
+                          swing=swing, tags=args.tags)
             t0 = time.perf_counter()
             tr = syn.run(sc, seed=seed)
             secs += time.perf_counter() - t0
