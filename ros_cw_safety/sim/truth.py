@@ -41,7 +41,9 @@ Event records (instant events when they happen; activities with a duration — n
 machine, sitting, waiting — once they end, with ``start_ns`` and ``end_ns``)::
 
     {"event": "sim_start", "stamp_ns", "t0_ns", "scenario", "seed", "rpm", "return_mode",
-     "revolution_s", "workers": [{"object_id", "worker_id", "beacon"}]}
+     "revolution_s", "workers": [{"object_id", "worker_id", "beacon", "beacons"}]}
+        beacon: the worker's primary tag (the id the fusion reports him under); beacons:
+        every tag he carries, the primary first (older truth files: beacon only)
     {"event": "lidar_dropout", "start_ns", "end_ns"}
     {"event": "motion_area_entry", "object_id", "worker_id", "stamp_ns"}   # worker crosses in
     {"event": "motion_area_exit", "object_id", "worker_id", "stamp_ns"}
