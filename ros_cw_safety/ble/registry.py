@@ -88,12 +88,16 @@ def _u16(where: str, key: str, value: Any) -> int:
     return value
 
 
-def _beacon(where: str, b: Any) -> Beacon:
-    if not isinstance(b, dict):
-        raise ConfigError(f'{where}: expected a mapping with uuid, major, minor')
-    unknown = sorted(set(b) - _BEACON_KEYS)
+def _mapping(where: str, item: Any, keys: set[str], expected: str) -> None:
+    if not isinstance(item, dict):
+        raise ConfigError(f'{where}: expected {expected}')
+    unknown = sorted(set(item) - keys)
     if unknown:
         raise ConfigError(f'{where}.{unknown[0]}: unknown key')
+
+
+def _beacon(where: str, b: Any) -> Beacon:
+    _mapping(where, b, _BEACON_KEYS, 'a mapping with uuid, major, minor')
     try:
         uid = str(uuid_mod.UUID(str(b.get('uuid'))))
     except ValueError as err:
@@ -108,11 +112,7 @@ def _beacon(where: str, b: Any) -> Beacon:
 
 
 def _worker(where: str, item: Any) -> Worker:
-    if not isinstance(item, dict):
-        raise ConfigError(f'{where}: expected a mapping')
-    unknown = sorted(set(item) - _WORKER_KEYS)
-    if unknown:
-        raise ConfigError(f'{where}.{unknown[0]}: unknown key')
+    _mapping(where, item, _WORKER_KEYS, 'a mapping')
     for key in ('worker_id', 'name'):
         if not isinstance(item.get(key), str) or not item[key]:
             raise ConfigError(f'{where}.{key}: expected a non-empty string')
