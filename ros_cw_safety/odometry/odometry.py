@@ -239,7 +239,6 @@ class LidarOdometry:
         self._results = 0
         self._first_span_s = 0.0
         self._mount_strikes = 0  # fixed mount: registrations in a row beyond the tolerance
-        self._last_inliers = (math.nan, math.nan)
 
     def reset(self) -> None:
         """Start over: odom becomes the sensor pose at the next revolution."""
@@ -424,7 +423,6 @@ class LidarOdometry:
         # random-walk; a registration that disagrees is left out of the map, and only a run of
         # them moves the pose (a bumped mount), where odom stays the site frame.
         c = self.config
-        self._last_inliers = (math.nan, math.nan)  # held, registered (for probes)
         held = self._last_pose
         finite = bool(np.isfinite(registered).all())
         if finite and c.ground_constraint and len(ground_pts):
@@ -447,7 +445,6 @@ class LidarOdometry:
             # (fixed_site): a bump is when the registered pose explains the scene clearly
             # better than the held one, not merely differs from it.
             held_in, reg_in = self._inlier_fractions(source, (held, registered))
-            self._last_inliers = (held_in, reg_in)
             if reg_in - held_in < c.fixed_mount_inlier_gain:
                 self._mount_strikes = 0
                 return STATUS_OK, off_m, off_deg
